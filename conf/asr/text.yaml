@@ -1,0 +1,2 @@
+# Feedback arrives as text (typed, or the simulated participant's words) — no ASR.
+kind: text

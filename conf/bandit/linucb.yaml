@@ -1,0 +1,10 @@
+# Two disjoint LinUCB bandits per participant (scale, delay).
+scale_arms: 7                  # arms spread evenly over scale_range_pct (ends included)
+delay_arms: 7
+scale_range_pct: [0.0, 30.0]   # must lie within the device's 0–30 %
+delay_range_s: [0.0, 0.3]      # must lie within 0–0.3 s
+alpha: 0.6                     # UCB exploration weight
+ridge: 1.0                     # ridge λ (prior precision)
+mask: strict                   # direction mask: strict (beyond current) | inclusive (thesis: at or beyond) | off
+credit: acted                  # which bandits learn from a rating: acted (the one(s) changed) | both
+context: [task, grade, exertion]  # one-hot blocks after the bias; `environment` may be added

@@ -1,0 +1,54 @@
+# exorun: one session = participant × track × framework × interpreter × speech × hardware.
+defaults:
+  - user: p1
+  - participant: simulated
+  - track: five_task
+  - framework: f3
+  - bandit: linucb
+  - model: rules
+  - asr: text
+  - hardware: sim
+  - store: run
+  - tracking: mlflow
+  - _self_
+
+seed: 0
+# Path of an earlier run directory to resume (see README "Resuming a killed session").
+resume: null
+
+session:
+  initial_scale_pct: 15.0
+  initial_delay_s: 0.15
+  imu_capture_s: 2.0
+  calibration_s: 10.0
+  recalibrate: false
+
+ui:
+  progress: true
+
+hydra:
+  run:
+    dir: ${exorun.run_dir:${resume},outputs/${now:%Y-%m-%d}/${now:%H-%M-%S-%f}_${user.id}_${framework.name}}
+  sweep:
+    dir: outputs/multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}
+    subdir: ${hydra.job.num}_${user.id}_${framework.name}
+  output_subdir: ${exorun.hydra_subdir:${resume}}
+  job:
+    chdir: false
+  help:
+    app_name: exorun
+    header: |
+      exorun — config-driven experiment runner for user-intent-driven personalization of
+      hip exoskeletons. Composes a session from config groups and runs it on simulated
+      participants (default, offline) or, later, the device.
+
+      Examples:
+        exorun                                  # F3 session, simulated participant p1, offline
+        exorun framework=f3 user=p3             # another participant
+        exorun resume=outputs/<date>/<run>      # finish a killed session
+        exorun -m user=p1,p2,p3 seed='range(3)' # sweep
+        exorun --cfg job                        # print the composed config
+        exorun -sc install=bash                 # tab completion
+    footer: |
+      Config reference: docs/config.md · Record schema: docs/records.md
+      Use --hydra-help for Hydra's own flags.

@@ -1,0 +1,5 @@
+# F3 — contextual bandit + feedback loop (the thesis's contribution).
+name: f3
+kind: bandit
+loop: true             # iterate while Likert < 5
+max_iterations: 6      # system-side iteration cap per episode

@@ -1,0 +1,31 @@
+"""Readable tables of per-lap metrics."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+from rich.table import Table
+
+COLUMNS = (
+    ("episodes", "episodes", "{:d}"),
+    ("one_shot_rate", "one-shot", "{:.0%}"),
+    ("no_improvement_rate", "no improvement", "{:.0%}"),
+    ("mean_terminal_likert", "terminal Likert", "{:.2f}"),
+    ("mean_within_episode_gain", "within-episode gain", "{:+.2f}"),
+    ("mean_iterations", "iterations/episode", "{:.2f}"),
+)
+
+
+def fmt(value: Any, pattern: str) -> str:
+    return "—" if value is None else pattern.format(value)
+
+
+def lap_table(summary: Mapping[str, Any], title: str) -> Table:
+    table = Table(title=title, title_justify="left")
+    table.add_column("lap", justify="right")
+    for _, header, _ in COLUMNS:
+        table.add_column(header, justify="right")
+    for lap, metrics in summary["laps"].items():
+        table.add_row(lap.removeprefix("lap_"), *(fmt(metrics[k], p) for k, _, p in COLUMNS))
+    return table

@@ -1,0 +1,105 @@
+"""The `exorun` entry point (Hydra main)."""
+
+from __future__ import annotations
+
+import os
+import sys
+import traceback
+from pathlib import Path
+
+import hydra
+from hydra.core.hydra_config import HydraConfig
+from hydra.types import RunMode
+from omegaconf import DictConfig, OmegaConf
+from rich.console import Console
+
+from exorun.analysis.table import lap_table
+from exorun.config import validate
+from exorun.errors import ConfigError, ExorunError
+from exorun.factory import build_components, session_spec
+from exorun.protocol.session import Session
+from exorun.ui import SessionProgress
+
+OmegaConf.register_new_resolver(
+    "exorun.run_dir", lambda resume, default: resume if resume else default, replace=True
+)
+# A resumed run keeps its original .hydra/ untouched; the resume invocation's goes beside it.
+OmegaConf.register_new_resolver(
+    "exorun.hydra_subdir", lambda resume: ".hydra-resume" if resume else ".hydra", replace=True
+)
+
+console = Console(stderr=False, highlight=False)
+err_console = Console(stderr=True, highlight=False)
+
+
+def load_resumed_config(run_dir: Path) -> DictConfig:
+    path = run_dir / "config.yaml"
+    if not path.exists():
+        raise ConfigError(
+            f"cannot resume {run_dir}: it has no config.yaml. Pass the directory of an earlier "
+            "exorun session (it contains config.yaml and interactions.jsonl)."
+        )
+    cfg = OmegaConf.load(path)
+    cfg.resume = str(run_dir)
+    return cfg  # type: ignore[return-value]
+
+
+def run_session(cfg: DictConfig, run_dir: Path, launch_dir: Path, show_progress: bool) -> dict:
+    validate(cfg)
+    if not cfg.resume:
+        run_dir.mkdir(parents=True, exist_ok=True)
+        OmegaConf.save(cfg, run_dir / "config.yaml", resolve=True)
+    parts = build_components(cfg, run_dir, launch_dir)
+    spec = session_spec(cfg)
+    total = spec.laps * len(spec.tasks)
+    with SessionProgress(console, total, enabled=show_progress) as progress:
+        session = Session(spec, parts, run_dir, listeners=[progress])
+        result = session.run()
+    return result.summary
+
+
+@hydra.main(version_base="1.3", config_path="pkg://exorun.conf", config_name="config")
+def main(cfg: DictConfig) -> dict | None:
+    hc = HydraConfig.get()
+    multirun = hc.mode == RunMode.MULTIRUN
+    launch_dir = Path(hc.runtime.cwd)
+    try:
+        if cfg.resume:
+            run_dir = Path(str(cfg.resume))
+            if not run_dir.is_absolute():
+                run_dir = launch_dir / run_dir
+            cfg = load_resumed_config(run_dir)
+        else:
+            run_dir = Path(hc.runtime.output_dir)
+        summary = run_session(cfg, run_dir, launch_dir, bool(cfg.ui.progress) and not multirun)
+    except ExorunError as exc:
+        err_console.print(f"[bold red]exorun: {type(exc).__name__}:[/] {exc}")
+        if multirun:  # one bad job must not lose the rest of a sweep
+            return None
+        sys.exit(2)
+    except Exception as exc:  # an operator gets one paragraph; the traceback goes to a file
+        log = run_dir / "error.log" if "run_dir" in locals() else launch_dir / "exorun-error.log"
+        log.parent.mkdir(parents=True, exist_ok=True)
+        log.write_text(traceback.format_exc())
+        err_console.print(
+            f"[bold red]exorun: unexpected {type(exc).__name__}:[/] {exc}\n"
+            f"Torque was zeroed and every finished interaction is on disk. Details: {log}"
+        )
+        if multirun:
+            return None
+        sys.exit(1)
+    except KeyboardInterrupt:
+        err_console.print(
+            f"[bold yellow]exorun: interrupted; torque zeroed.[/] Resume with: exorun resume={run_dir}"
+        )
+        sys.exit(130)
+    title = (f"{summary['participant']} · {summary['framework']} · seed {summary['seed']} · "
+             "simulated participant")
+    console.print(lap_table(summary, title))
+    console.print(f"run directory: {run_dir}")
+    return summary
+
+
+if __name__ == "__main__":
+    os.environ.setdefault("HYDRA_FULL_ERROR", "0")
+    main()

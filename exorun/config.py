@@ -1,0 +1,146 @@
+"""Validation of a composed config: every bad value fails here, before any session state
+is written, with a message naming the key and what is allowed."""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping
+from typing import Any
+
+from omegaconf import DictConfig, OmegaConf
+
+from exorun.bandit.arms import MASK_MODES
+from exorun.bandit.context import _FIELDS as CONTEXT_FIELDS
+from exorun.errors import ConfigError
+from exorun.interpret.schema import ENVIRONMENTS, TASKS
+
+SCALE_LIMIT_PCT = 30.0  # thesis §3.5: 0–30 % of the biological moment
+DELAY_LIMIT_S = 0.3
+TRACK_TASKS = tuple(t for t in TASKS if t != "unknown")
+
+KINDS = {
+    "framework.kind": ("bandit",),
+    "model.kind": ("rules",),
+    "hardware.kind": ("sim",),
+    "participant.kind": ("simulated",),
+    "asr.kind": ("text",),
+    "tracking.kind": ("mlflow", "none"),
+}
+
+
+def _get(cfg: DictConfig, key: str) -> Any:
+    value = OmegaConf.select(cfg, key, throw_on_missing=False, default="__missing__")
+    if value == "__missing__":
+        raise ConfigError(f"missing config key `{key}`: add it to the config group or pass {key}=...")
+    return value
+
+
+def _int(cfg: DictConfig, key: str, lo: int, hi: int | None = None) -> int:
+    value = _get(cfg, key)
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise ConfigError(f"`{key}` must be an integer, got {value!r}")
+    if value < lo or (hi is not None and value > hi):
+        bound = f">= {lo}" if hi is None else f"between {lo} and {hi}"
+        raise ConfigError(f"`{key}` = {value} is out of range: it must be {bound}.")
+    return value
+
+
+def _num(cfg: DictConfig, key: str, lo: float | None = None, hi: float | None = None,
+         open_lo: bool = False) -> float:
+    value = _get(cfg, key)
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise ConfigError(f"`{key}` must be a number, got {value!r}")
+    bad_lo = lo is not None and (value <= lo if open_lo else value < lo)
+    bad_hi = hi is not None and value > hi
+    if bad_lo or bad_hi:
+        lo_txt = "" if lo is None else (f"> {lo}" if open_lo else f">= {lo}")
+        hi_txt = "" if hi is None else f"<= {hi}"
+        raise ConfigError(f"`{key}` = {value} is out of range: it must be {' and '.join(t for t in (lo_txt, hi_txt) if t)}.")
+    return float(value)
+
+
+def _choice(cfg: DictConfig, key: str, allowed: Iterable[str]) -> str:
+    value = _get(cfg, key)
+    allowed = tuple(allowed)
+    if value not in allowed:
+        raise ConfigError(f"`{key}` = {value!r} is not allowed; choose one of: {', '.join(allowed)}.")
+    return value
+
+
+def _range(cfg: DictConfig, key: str, limit: float, unit: str) -> tuple[float, float]:
+    value = _get(cfg, key)
+    if not (OmegaConf.is_list(value) or isinstance(value, list | tuple)) or len(value) != 2:
+        raise ConfigError(f"`{key}` must be a [low, high] pair, got {value!r}")
+    lo, hi = (float(v) for v in value)
+    if not (0.0 <= lo < hi <= limit):
+        raise ConfigError(
+            f"`{key}` = [{lo}, {hi}] is outside the safe range: it must satisfy "
+            f"0 <= low < high <= {limit} {unit}."
+        )
+    return lo, hi
+
+
+def _probability(cfg: DictConfig, key: str) -> float:
+    return _num(cfg, key, 0.0, 1.0)
+
+
+def validate(cfg: DictConfig) -> None:
+    """Raise ConfigError on the first invalid value."""
+    for key, allowed in KINDS.items():
+        _choice(cfg, key, allowed)
+    _int(cfg, "seed", 0)
+    # bandit
+    _int(cfg, "bandit.scale_arms", 2, 301)
+    _int(cfg, "bandit.delay_arms", 2, 301)
+    _range(cfg, "bandit.scale_range_pct", SCALE_LIMIT_PCT, "%")
+    _range(cfg, "bandit.delay_range_s", DELAY_LIMIT_S, "s")
+    _num(cfg, "bandit.alpha", 0.0)
+    _num(cfg, "bandit.ridge", 0.0, open_lo=True)
+    _choice(cfg, "bandit.mask", MASK_MODES)
+    _choice(cfg, "bandit.credit", ("acted", "both"))
+    context = _get(cfg, "bandit.context")
+    for field in context:
+        if field not in CONTEXT_FIELDS:
+            raise ConfigError(f"`bandit.context` has {field!r}; allowed fields: {', '.join(CONTEXT_FIELDS)}.")
+    # framework
+    _int(cfg, "framework.max_iterations", 1, 100)
+    # session
+    _num(cfg, "session.initial_scale_pct", 0.0, SCALE_LIMIT_PCT)
+    _num(cfg, "session.initial_delay_s", 0.0, DELAY_LIMIT_S)
+    _num(cfg, "session.imu_capture_s", 0.0, 60.0, open_lo=True)
+    _num(cfg, "session.calibration_s", 5.0, 600.0)
+    # track
+    _int(cfg, "track.laps", 1, 100)
+    tasks = _get(cfg, "track.tasks")
+    if not tasks:
+        raise ConfigError("`track.tasks` is empty: list at least one task.")
+    for i, task in enumerate(tasks):
+        _choice(cfg, f"track.tasks.{i}.name", TRACK_TASKS)
+        _choice(cfg, f"track.tasks.{i}.environment", ENVIRONMENTS)
+    # hardware
+    _num(cfg, "hardware.scale_max_pct", 0.0, SCALE_LIMIT_PCT, open_lo=True)
+    _num(cfg, "hardware.delay_max_s", 0.0, DELAY_LIMIT_S, open_lo=True)
+    _num(cfg, "hardware.imu_rate_hz", 1.0, 2000.0)
+    # participant
+    if _get(cfg, "participant.kind") == "simulated":
+        _validate_simulated_user(cfg, [t.name for t in tasks])
+
+
+def _validate_simulated_user(cfg: DictConfig, track_tasks: list[str]) -> None:
+    _choice(cfg, "user.kind", ("simulated",))
+    _int(cfg, "user.patience_iterations", 1, 100)
+    prefs: Mapping[str, Any] = _get(cfg, "user.preferences")
+    for task in track_tasks:
+        if task not in prefs:
+            raise ConfigError(
+                f"`user.preferences` of participant {cfg.user.id} has no entry for task {task!r} "
+                f"on track {cfg.track.name}; add `{task}: {{scale_pct: ..., delay_s: ...}}`."
+            )
+        _num(cfg, f"user.preferences.{task}.scale_pct", 0.0, SCALE_LIMIT_PCT)
+        _num(cfg, f"user.preferences.{task}.delay_s", 0.0, DELAY_LIMIT_S)
+    _num(cfg, "user.perception.scale_weight_per_pct", 0.0, open_lo=True)
+    _num(cfg, "user.perception.delay_weight_per_s", 0.0, open_lo=True)
+    _num(cfg, "user.perception.noise_sd", 0.0)
+    for key in ("p_both", "p_ambiguous", "p_wrong_delay_direction"):
+        _probability(cfg, f"user.speech.{key}")
+    _num(cfg, "user.speech.scale_salience", 0.0, open_lo=True)
+    _num(cfg, "user.body.resting_tilt_deg", -30.0, 30.0)

@@ -1,0 +1,126 @@
+"""Build a session's components from a validated config. Each config group's `kind` picks
+a builder here, so a mock and the real part swap by config group, never by deep `if`s."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from omegaconf import DictConfig, OmegaConf
+
+from exorun.bandit.arms import ArmGrid
+from exorun.bandit.context import ContextEncoder
+from exorun.frameworks.f3 import F3Policy
+from exorun.hardware.sim import SimExo
+from exorun.interpret.rules import PitchThresholds, RulesInterpreter
+from exorun.participants.simulated import Perception, PhraseBank, SimulatedParticipant, SpeechStyle
+from exorun.participants.world import Body, SimWorld
+from exorun.perception.camera import SimCamera
+from exorun.protocol.session import Components, SessionSpec, TaskSpec
+from exorun.tracking.mlflow_tracker import MlflowTracker, NullTracker
+from exorun.tracking.store import ParticipantStore
+from exorun.types import Params
+
+
+def session_spec(cfg: DictConfig) -> SessionSpec:
+    s = cfg.session
+    return SessionSpec(
+        participant_id=str(cfg.user.id),
+        framework=str(cfg.framework.name),
+        seed=int(cfg.seed),
+        tasks=tuple(TaskSpec(t.name, t.environment) for t in cfg.track.tasks),
+        laps=int(cfg.track.laps),
+        initial=Params(float(s.initial_scale_pct), float(s.initial_delay_s)),
+        imu_capture_s=float(s.imu_capture_s),
+        calibration_s=float(s.calibration_s),
+        recalibrate=bool(s.recalibrate),
+    )
+
+
+def build_policy(cfg: DictConfig) -> F3Policy:
+    b = cfg.bandit
+    return F3Policy(
+        scale_grid=ArmGrid(*map(float, b.scale_range_pct), int(b.scale_arms)),
+        delay_grid=ArmGrid(*map(float, b.delay_range_s), int(b.delay_arms)),
+        encoder=ContextEncoder(tuple(b.context)),
+        alpha=float(b.alpha),
+        ridge=float(b.ridge),
+        mask_mode=str(b.mask),
+        credit=str(b.credit),
+        seed=int(cfg.seed),
+        loop=bool(cfg.framework.loop),
+        max_iterations=int(cfg.framework.max_iterations),
+        name=str(cfg.framework.name),
+    )
+
+
+def build_world(cfg: DictConfig) -> SimWorld:
+    body = cfg.user.body
+    return SimWorld(
+        body=Body(
+            resting_tilt_deg=float(body.resting_tilt_deg),
+            task_lean_deg={k: float(v) for k, v in body.task_lean_deg.items()},
+            sway_deg=float(body.get("sway_deg", 1.5)),
+            acc_noise_mps2=float(body.get("acc_noise_mps2", 0.25)),
+        ),
+        seed=int(cfg.seed),
+    )
+
+
+def build_participant(cfg: DictConfig, world: SimWorld) -> SimulatedParticipant:
+    u, ph = cfg.user, cfg.participant
+    return SimulatedParticipant(
+        participant_id=str(u.id),
+        preferences={t: Params(float(p.scale_pct), float(p.delay_s)) for t, p in u.preferences.items()},
+        perception=Perception(**OmegaConf.to_container(u.perception)),  # type: ignore[arg-type]
+        speech=SpeechStyle(**OmegaConf.to_container(u.speech)),  # type: ignore[arg-type]
+        phrases=PhraseBank(
+            phrases=OmegaConf.to_container(ph.phrases),  # type: ignore[arg-type]
+            ambiguous=list(ph.ambiguous), small=list(ph.small), large=list(ph.large),
+        ),
+        world=world,
+        patience_iterations=int(u.patience_iterations),
+    )
+
+
+def build_interpreter(cfg: DictConfig) -> RulesInterpreter:
+    m = cfg.model
+    return RulesInterpreter(PitchThresholds(float(m.slope_deg), float(m.gentle_deg),
+                                            float(m.moderate_deg), float(m.steep_deg)))
+
+
+def build_tracker(cfg: DictConfig, run_dir: Path, launch_dir: Path) -> Any:
+    t = cfg.tracking
+    if t.kind == "none":
+        return NullTracker()
+    tags = {"participant": str(cfg.user.id), "framework": str(cfg.framework.name),
+            "seed": str(cfg.seed), "participant_kind": str(cfg.user.kind)}
+    return MlflowTracker(resolve_uri(str(t.uri), launch_dir), str(t.experiment), cfg, run_dir,
+                         tags, run_name=run_dir.name)
+
+
+def resolve_uri(uri: str, launch_dir: Path) -> str:
+    """A relative sqlite path is relative to where exorun was launched."""
+    prefix = "sqlite:///"
+    if uri.startswith(prefix) and not uri.startswith(prefix + "/"):
+        path = (launch_dir / uri[len(prefix):]).resolve()
+        path.parent.mkdir(parents=True, exist_ok=True)
+        return prefix + str(path)
+    return uri
+
+
+def build_components(cfg: DictConfig, run_dir: Path, launch_dir: Path) -> Components:
+    world = build_world(cfg)
+    store_root = Path(cfg.store.dir) if cfg.store.dir else run_dir / "participants"
+    if not store_root.is_absolute():
+        store_root = launch_dir / store_root
+    h = cfg.hardware
+    return Components(
+        participant=build_participant(cfg, world),
+        device=SimExo(world, float(h.imu_rate_hz), float(h.scale_max_pct), float(h.delay_max_s)),
+        camera=SimCamera(world),
+        interpreter=build_interpreter(cfg),
+        policy=build_policy(cfg),
+        store=ParticipantStore(store_root, str(cfg.user.id)),
+        tracker=build_tracker(cfg, run_dir, launch_dir),
+    )

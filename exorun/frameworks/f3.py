@@ -1,0 +1,104 @@
+"""F3: two disjoint LinUCB bandits per participant (scale, delay) + the feedback loop.
+
+The interpreter's direction only masks arms; the rating alone trains the bandits.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from exorun.bandit.arms import ArmGrid
+from exorun.bandit.context import ContextEncoder
+from exorun.bandit.linucb import LinUCB
+from exorun.frameworks.base import Decision
+from exorun.interpret.schema import Interpretation
+from exorun.types import Params, keyed_rng
+
+PARAMS = ("scale", "delay")
+
+
+def acted_parameters(parameters_to_change: str) -> tuple[str, ...]:
+    """Which bandits choose (and learn) for a reply; "none" lets both choose unconstrained."""
+    if parameters_to_change in ("both", "none"):
+        return PARAMS
+    return (parameters_to_change,)
+
+
+class F3Policy:
+    def __init__(
+        self,
+        scale_grid: ArmGrid,
+        delay_grid: ArmGrid,
+        encoder: ContextEncoder,
+        alpha: float,
+        ridge: float,
+        mask_mode: str,
+        credit: str,
+        seed: int,
+        loop: bool = True,
+        max_iterations: int = 6,
+        name: str = "f3",
+    ):
+        if credit not in ("acted", "both"):
+            raise ValueError(f"credit must be 'acted' or 'both', got {credit!r}")
+        self.name = name
+        self.loop = loop
+        self.max_iterations = max_iterations
+        self.grids = {"scale": scale_grid, "delay": delay_grid}
+        self.encoder = encoder
+        self.mask_mode = mask_mode
+        self.credit = credit
+        self.seed = seed
+        self.bandits = {
+            p: LinUCB(g.n, encoder.n_features, alpha=alpha, ridge=ridge) for p, g in self.grids.items()
+        }
+
+    def _credited(self, parameters_to_change: str) -> tuple[str, ...]:
+        return PARAMS if self.credit == "both" else acted_parameters(parameters_to_change)
+
+    def rebuild(self, history: Sequence[dict[str, Any]]) -> None:
+        """Batch refit from every rated record of this participant (any framework that used
+        the bandit context; values are mapped to the nearest arm of the current grid)."""
+        rows: dict[str, tuple[list, list, list]] = {p: ([], [], []) for p in PARAMS}
+        for rec in history:
+            if rec.get("likert") is None:
+                continue
+            x = self.encoder.encode(rec["interpretation"])
+            after = rec["params_after"]
+            value = {"scale": after["scale_pct"], "delay": after["delay_s"]}
+            for p in self._credited(rec["interpretation"]["parameters_to_change"]):
+                X, arms, rewards = rows[p]
+                X.append(x)
+                arms.append(self.grids[p].nearest(value[p]))
+                rewards.append(rec["reward"])
+        for p, (X, arms, rewards) in rows.items():
+            if X:
+                self.bandits[p].fit(np.array(X), np.array(arms), np.array(rewards))
+            else:
+                self.bandits[p].reset()
+
+    def propose(self, interpretation: Interpretation, current: Params, label: str) -> Decision:
+        x = self.encoder.encode(interpretation.to_dict())
+        rng = keyed_rng(self.seed, "f3-ties", label)
+        values = {"scale": current.scale_pct, "delay": current.delay_s}
+        detail: dict[str, Any] = {"arms": {}, "mask_size": {}}
+        direction = interpretation.direction
+        for p in acted_parameters(interpretation.parameters_to_change):
+            grid = self.grids[p]
+            mask = grid.direction_mask(direction, values[p], self.mask_mode)
+            scores = np.where(mask, self.bandits[p].scores(x), -np.inf)
+            best = np.flatnonzero(scores >= scores.max() - 1e-12)
+            arm = int(rng.choice(best))  # seeded tie-break: a cold bandit must still move
+            values[p] = float(grid.values[arm])
+            detail["arms"][p] = arm
+            detail["mask_size"][p] = int(mask.sum())
+        return Decision(Params(values["scale"], values["delay"]), detail)
+
+    def learn(self, interpretation: Interpretation, decision: Decision, reward: float) -> None:
+        x = self.encoder.encode(interpretation.to_dict())
+        value = {"scale": decision.params.scale_pct, "delay": decision.params.delay_s}
+        for p in self._credited(interpretation.parameters_to_change):
+            self.bandits[p].update(x, self.grids[p].nearest(value[p]), reward)

@@ -1,0 +1,21 @@
+"""The device interface the session drives: apply parameters, read the pelvis IMU, and
+always leave zero torque behind (context manager)."""
+
+from __future__ import annotations
+
+from typing import Any, Protocol
+
+from exorun.types import ImuWindow, Params
+
+
+class Device(Protocol):
+    def __enter__(self) -> Device: ...
+
+    def __exit__(self, *exc: object) -> None: ...
+
+    def apply(self, params: Params) -> Params:
+        """Apply (after clamping to the safe range); returns what was applied."""
+
+    def read_pelvis_imu(self, duration_s: float, label: str) -> ImuWindow: ...
+
+    def state(self) -> dict[str, Any]: ...

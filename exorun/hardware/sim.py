@@ -1,0 +1,48 @@
+"""`hardware=sim`: a decision-level exoskeleton (no control loop) for fast simulation.
+
+It clamps parameters to the safe envelope exactly like the real device's safety layer
+and reads the pelvis IMU off the simulated body.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from exorun.participants.world import SimWorld
+from exorun.types import ImuWindow, Params
+
+
+def clamp_params(params: Params, scale_max_pct: float, delay_max_s: float) -> Params:
+    return Params(
+        scale_pct=min(scale_max_pct, max(0.0, params.scale_pct)),
+        delay_s=min(delay_max_s, max(0.0, params.delay_s)),
+    )
+
+
+class SimExo:
+    def __init__(self, world: SimWorld, imu_rate_hz: float, scale_max_pct: float, delay_max_s: float):
+        self.world = world
+        self.imu_rate_hz = imu_rate_hz
+        self.scale_max_pct = scale_max_pct
+        self.delay_max_s = delay_max_s
+        self.params = Params(0.0, 0.0)
+        self.enabled = False
+
+    def __enter__(self) -> SimExo:
+        self.enabled = True
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        # Zero assistance on any exit, error or not.
+        self.params = Params(0.0, self.params.delay_s)
+        self.enabled = False
+
+    def apply(self, params: Params) -> Params:
+        self.params = clamp_params(params, self.scale_max_pct, self.delay_max_s)
+        return self.params
+
+    def read_pelvis_imu(self, duration_s: float, label: str) -> ImuWindow:
+        return self.world.pelvis_imu(duration_s, self.imu_rate_hz, label)
+
+    def state(self) -> dict[str, Any]:
+        return {"kind": "sim", "enabled": self.enabled, **self.params.to_dict()}

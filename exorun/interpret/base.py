@@ -1,0 +1,32 @@
+"""What every interpreter receives and returns: rules (offline), Ollama and OpenAI-compatible."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+from exorun.interpret.schema import Interpretation
+from exorun.types import Frame, Params
+
+
+@dataclass(frozen=True)
+class InterpreterInput:
+    transcript: str
+    pelvis_pitch_deg: float  # relative to the participant's calibrated baseline
+    frame: Frame | None
+    current: Params
+    ask_values: bool = False  # F1/F2 ask for absolute values too
+    exemplar: dict[str, Any] | None = None  # F2's best-rated prior interaction
+
+
+@dataclass(frozen=True)
+class InterpreterOutput:
+    interpretation: Interpretation
+    latency_s: float
+    notes: tuple[str, ...] = ()
+
+
+class Interpreter(Protocol):
+    name: str
+
+    def interpret(self, request: InterpreterInput) -> InterpreterOutput: ...

@@ -1,0 +1,391 @@
+"""The session state machine: calibration, laps, tasks, user-initiated episodes, iterations.
+
+Each handler does one state's work and returns the next state; `run` checks every
+transition against `TRANSITIONS` and emits an `Event` for it. Records are written (and
+fsynced) before the learner updates, so a killed session resumes from its records.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+import uuid
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+from exorun.analysis.metrics import SATISFIED, per_lap_metrics
+from exorun.frameworks.base import Decision, Policy, likert_reward
+from exorun.hardware.base import Device
+from exorun.interpret.base import Interpreter, InterpreterInput
+from exorun.perception.camera import FrameSource
+from exorun.perception.pitch import calibrate_baseline_deg, mean_pitch_deg
+from exorun.protocol.states import TERMINAL, Event, State, check_transition, make_event
+from exorun.tracking.jsonl import JsonlWriter, read_jsonl
+from exorun.tracking.records import Interaction, record_id
+from exorun.tracking.store import ParticipantStore
+from exorun.types import Frame, Params
+
+S = State
+
+
+@dataclass(frozen=True)
+class TaskSpec:
+    name: str
+    environment: str
+
+
+@dataclass(frozen=True)
+class SessionSpec:
+    participant_id: str
+    framework: str
+    seed: int
+    tasks: tuple[TaskSpec, ...]
+    laps: int
+    initial: Params
+    imu_capture_s: float = 2.0
+    calibration_s: float = 10.0
+    recalibrate: bool = False
+
+
+@dataclass
+class Components:
+    participant: Any  # SimulatedParticipant or, later, the operator console
+    device: Device
+    camera: FrameSource
+    interpreter: Interpreter
+    policy: Policy
+    store: ParticipantStore
+    tracker: Any  # exorun.tracking.mlflow_tracker.Tracker
+
+
+@dataclass
+class Cursor:
+    lap: int = 1
+    task_index: int = 0
+    task_name: str | None = None
+    episode: int = 0
+    iteration: int = 0
+    params: Params = field(default_factory=lambda: Params(0.0, 0.0))
+    baseline_pitch_deg: float = 0.0
+    frame: Frame | None = None
+    pitch_rel_deg: float = 0.0
+    resume_in_episode: bool = False
+
+
+@dataclass
+class SessionResult:
+    session_id: str
+    state: State
+    records: list[dict[str, Any]]
+    summary: dict[str, Any]
+    run_dir: Path
+
+
+class Session:
+    def __init__(
+        self,
+        spec: SessionSpec,
+        parts: Components,
+        run_dir: str | Path,
+        listeners: Sequence[Callable[[Event], None]] = (),
+    ):
+        self.spec = spec
+        self.parts = parts
+        self.run_dir = Path(run_dir)
+        self.listeners = list(listeners)
+        self.cursor = Cursor(params=spec.initial)
+        self.state = S.SETUP
+        self.records: list[dict[str, Any]] = []
+        self._seq = 0
+        self._done_tasks: set[tuple[int, int]] = set()
+        self._last_info: dict[str, Any] = {}
+        meta_path = self.run_dir / "session.json"
+        self.resumed = (self.run_dir / "interactions.jsonl").exists() or meta_path.exists()
+        self.session_id = self._load_or_make_session_id(meta_path)
+        self._writer = JsonlWriter(self.run_dir / "interactions.jsonl")
+        self._progress = JsonlWriter(self.run_dir / "progress.jsonl")
+        self._events = JsonlWriter(self.run_dir / "events.jsonl", fsync=False)
+        self._handlers: dict[State, Callable[[], State]] = {
+            S.SETUP: self._setup,
+            S.CALIBRATE: self._calibrate,
+            S.LAP_START: self._lap_start,
+            S.TASK_START: self._task_start,
+            S.EPISODE_START: self._episode_start,
+            S.ITERATION: self._iteration,
+            S.TASK_END: self._task_end,
+            S.LAP_END: self._lap_end,
+        }
+
+    # -- driver ---------------------------------------------------------------------------
+    def run(self) -> SessionResult:
+        try:
+            with self.parts.device:
+                while self.state not in TERMINAL:
+                    nxt = self._handlers[self.state]()
+                    self._transition(nxt)
+                self._done()
+        except BaseException as exc:  # includes KeyboardInterrupt: record the abort, re-raise
+            if self.state is not S.DONE:
+                self._transition(S.ABORTED, {"error": f"{type(exc).__name__}: {exc}"})
+                self.parts.tracker.finish("KILLED" if isinstance(exc, KeyboardInterrupt) else "FAILED")
+            raise
+        finally:
+            for w in (self._writer, self._progress, self._events):
+                w.close()
+            self.parts.store.close()
+        return SessionResult(self.session_id, self.state, self.records, self.summary, self.run_dir)
+
+    def _transition(self, nxt: State, info: dict[str, Any] | None = None) -> None:
+        check_transition(self.state, nxt)
+        self._seq += 1
+        event = make_event(self._seq, self.state, nxt, self.cursor, info or self._last_info)
+        self._last_info = {}
+        self.state = nxt
+        self._events.append(event.to_dict())
+        for listener in self.listeners:
+            listener(event)
+
+    # -- states -------------------------------------------------------------------------
+    def _setup(self) -> State:
+        store = self.parts.store
+        if self.resumed:
+            self.records = read_jsonl(self.run_dir / "interactions.jsonl")
+            store.reconcile(self.records)  # a kill between the two appends loses nothing
+        self.parts.policy.rebuild(store.history())
+        self.parts.tracker.start(self.session_id, resumed=self.resumed)
+        if self.resumed:
+            self.parts.tracker.catch_up(self.records)
+            if self._restore_cursor():
+                return S.DONE
+        calibration = store.calibration()
+        if calibration is None or self.spec.recalibrate:
+            return S.CALIBRATE
+        self.cursor.baseline_pitch_deg = float(calibration["baseline_pitch_deg"])
+        self._last_info = {"calibration": "reused"}
+        return S.LAP_START
+
+    def _calibrate(self) -> State:
+        first_level = next((t for t in self.spec.tasks if t.name == "level_ground_walking"), None)
+        self.parts.participant.begin_task(
+            "level_ground_walking", first_level.environment if first_level else "indoor"
+        )
+        window = self.parts.device.read_pelvis_imu(self.spec.calibration_s, "calibration")
+        baseline = calibrate_baseline_deg(window)
+        self.parts.store.save_calibration(
+            {
+                "baseline_pitch_deg": baseline,
+                "duration_s": len(window.acc_mps2) / window.rate_hz,
+                "samples": len(window.acc_mps2),
+                "session_id": self.session_id,
+                "timestamp": _now(),
+            }
+        )
+        self.cursor.baseline_pitch_deg = baseline
+        self._last_info = {"baseline_pitch_deg": round(baseline, 3)}
+        return S.LAP_START
+
+    def _lap_start(self) -> State:
+        return S.TASK_START
+
+    def _task_start(self) -> State:
+        c = self.cursor
+        task = self.spec.tasks[c.task_index]
+        c.task_name = task.name
+        if (c.lap, c.task_index) in self._done_tasks:
+            return S.TASK_END
+        self.parts.participant.begin_task(task.name, task.environment)
+        if c.resume_in_episode:
+            c.resume_in_episode = False
+            self._capture_context()
+            return S.ITERATION
+        if self.parts.participant.wants_episode(c.params, self._label()):
+            return S.EPISODE_START
+        return S.TASK_END
+
+    def _episode_start(self) -> State:
+        c = self.cursor
+        c.episode += 1
+        c.iteration = 0
+        self._capture_context()
+        return S.ITERATION
+
+    def _iteration(self) -> State:
+        c, p = self.cursor, self.parts
+        c.iteration += 1
+        label = f"{self._label()}/I{c.iteration}"
+        t0 = time.perf_counter()
+        transcript = p.participant.speak(c.params, label)
+        t_speech = time.perf_counter()
+        out = p.interpreter.interpret(
+            InterpreterInput(transcript, c.pitch_rel_deg, c.frame, c.params)
+        )
+        decision = p.policy.propose(out.interpretation, c.params, label)
+        t_policy = time.perf_counter()
+        applied = p.device.apply(decision.params)
+        likert = int(p.participant.rate(applied, label))
+        reward = likert_reward(likert)
+        end = self._episode_end(likert)
+        rec = Interaction(
+            record_id=record_id(self.session_id, c.lap, c.task_index, c.iteration),
+            session_id=self.session_id,
+            participant=self.spec.participant_id,
+            framework=self.spec.framework,
+            seed=self.spec.seed,
+            lap=c.lap,
+            task=c.task_name or "",
+            task_index=c.task_index,
+            episode=c.episode,
+            iteration=c.iteration,
+            transcript=transcript,
+            pelvis_pitch_deg=round(c.pitch_rel_deg, 4),
+            interpretation=out.interpretation.to_dict(),
+            params_before=c.params.to_dict(),
+            params_after=applied.to_dict(),
+            decision=decision.detail,
+            likert=likert,
+            reward=reward,
+            episode_end=end,
+            latency_s={
+                "speech": round(t_speech - t0, 6),
+                "interpreter": round(out.latency_s, 6),
+                "policy": round(t_policy - t_speech - out.latency_s, 6),
+            },
+            timestamp=_now(),
+        ).to_dict()
+        # Durable first (run file, then participant history), learn second.
+        self._writer.append(rec)
+        p.store.append(rec)
+        self.records.append(rec)
+        p.tracker.log_iteration(rec, step=len(self.records))
+        p.policy.learn(out.interpretation, _with_params(decision, applied), reward)
+        c.params = applied
+        self._last_info = {"likert": likert, "end": end}
+        return S.ITERATION if end is None else S.TASK_END
+
+    def _task_end(self) -> State:
+        c = self.cursor
+        if (c.lap, c.task_index) not in self._done_tasks:
+            self._done_tasks.add((c.lap, c.task_index))
+            self._progress.append(
+                {"lap": c.lap, "task_index": c.task_index, "task": c.task_name,
+                 "params": c.params.to_dict(), "episode": c.episode, "timestamp": _now()}
+            )
+        if c.task_index + 1 < len(self.spec.tasks):
+            c.task_index += 1
+            return S.TASK_START
+        return S.LAP_END
+
+    def _lap_end(self) -> State:
+        c = self.cursor
+        lap_records = [r for r in self.records if r["lap"] == c.lap]
+        metrics = per_lap_metrics(lap_records, c.lap)[f"lap_{c.lap}"]
+        self.parts.tracker.log_lap(c.lap, metrics)
+        self._last_info = {"metrics": metrics}
+        if c.lap < self.spec.laps:
+            c.lap += 1
+            c.task_index = 0
+            return S.LAP_START
+        return S.DONE
+
+    def _done(self) -> None:
+        self.summary = self._summary()
+        _write_json(self.run_dir / "summary.json", self.summary)
+        self.parts.tracker.finish("FINISHED", summary=self.summary)
+
+    # -- helpers --------------------------------------------------------------------------
+    def _label(self) -> str:
+        return f"L{self.cursor.lap}/T{self.cursor.task_index}"
+
+    def _capture_context(self) -> None:
+        """Frame + pelvis pitch for the episode; the loop reuses them (thesis §3.6.9)."""
+        c, p = self.cursor, self.parts
+        label = f"{self._label()}/E"
+        c.frame = p.camera.capture(label)
+        window = p.device.read_pelvis_imu(self.spec.imu_capture_s, label)
+        c.pitch_rel_deg = mean_pitch_deg(window) - c.baseline_pitch_deg
+
+    def _episode_end(self, likert: int) -> str | None:
+        c, policy = self.cursor, self.parts.policy
+        if likert >= SATISFIED:
+            return "satisfied"
+        if not policy.loop:
+            return "single_shot"
+        if c.iteration >= policy.max_iterations:
+            return "iteration_cap"
+        if c.iteration >= getattr(self.parts.participant, "patience_iterations", 10**9):
+            return "gave_up"
+        return None
+
+    def _restore_cursor(self) -> bool:
+        """Position the cursor after the last durable step; True when the run had finished."""
+        c = self.cursor
+        progress = read_jsonl(self.run_dir / "progress.jsonl")
+        self._done_tasks = {(p["lap"], p["task_index"]) for p in progress}
+        calibration = self.parts.store.calibration()
+        if calibration is not None:
+            c.baseline_pitch_deg = float(calibration["baseline_pitch_deg"])
+        last_progress = progress[-1] if progress else None
+        last_rec = self.records[-1] if self.records else None
+        if last_progress:
+            c.params = Params.from_dict(last_progress["params"])
+            c.episode = int(last_progress["episode"])
+            c.lap, c.task_index = self._next_position(last_progress["lap"], last_progress["task_index"])
+        if last_rec and (last_rec["lap"], last_rec["task_index"]) not in self._done_tasks:
+            c.lap, c.task_index = last_rec["lap"], last_rec["task_index"]
+            c.params = Params.from_dict(last_rec["params_after"])
+            c.episode = last_rec["episode"]
+            c.iteration = last_rec["iteration"]
+            c.resume_in_episode = last_rec["episode_end"] is None
+            if not c.resume_in_episode:
+                self._done_tasks.discard((c.lap, c.task_index))
+        finished = c.lap > self.spec.laps
+        self._last_info = {"resumed_from": {"lap": c.lap, "task_index": c.task_index,
+                                            "iteration": c.iteration, "records": len(self.records)}}
+        if finished:
+            self.summary = self._summary()
+        return finished
+
+    def _next_position(self, lap: int, task_index: int) -> tuple[int, int]:
+        if task_index + 1 < len(self.spec.tasks):
+            return lap, task_index + 1
+        return lap + 1, 0
+
+    def _summary(self) -> dict[str, Any]:
+        return {
+            "session_id": self.session_id,
+            "participant": self.spec.participant_id,
+            "framework": self.spec.framework,
+            "seed": self.spec.seed,
+            "interactions": len(self.records),
+            "baseline_pitch_deg": self.cursor.baseline_pitch_deg,
+            "laps": per_lap_metrics(self.records, self.spec.laps),
+        }
+
+    def _load_or_make_session_id(self, meta_path: Path) -> str:
+        if meta_path.exists():
+            return json.loads(meta_path.read_text())["session_id"]
+        stamp = datetime.now(UTC).strftime("%Y%m%dT%H%M%S")
+        sid = f"{self.spec.participant_id}-{self.spec.framework}-{stamp}-{uuid.uuid4().hex[:6]}"
+        self.run_dir.mkdir(parents=True, exist_ok=True)
+        _write_json(meta_path, {"session_id": sid, "participant": self.spec.participant_id,
+                                "framework": self.spec.framework, "seed": self.spec.seed,
+                                "created": _now()})
+        return sid
+
+
+def _with_params(decision: Decision, applied: Params) -> Decision:
+    return Decision(applied, decision.detail)
+
+
+def _now() -> str:
+    return datetime.now(UTC).isoformat(timespec="microseconds")
+
+
+def _write_json(path: Path, data: dict[str, Any]) -> None:
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text(json.dumps(data, indent=2, default=float))
+    os.replace(tmp, path)

@@ -1,0 +1,104 @@
+"""The interaction record: one per iteration, the source of truth for every analysis.
+
+The schema below is the documented contract (docs/records.md); tests validate every
+record a session writes against it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import jsonschema
+
+from exorun.interpret.schema import INTERPRETATION_SCHEMA
+
+RECORD_VERSION = 1
+
+_PARAMS = {
+    "type": "object",
+    "additionalProperties": False,
+    "required": ["scale_pct", "delay_s"],
+    "properties": {
+        "scale_pct": {"type": "number", "minimum": 0, "maximum": 30},
+        "delay_s": {"type": "number", "minimum": 0, "maximum": 0.3},
+    },
+}
+
+RECORD_SCHEMA: dict[str, Any] = {
+    "$schema": "https://json-schema.org/draft/2020-12/schema",
+    "title": "exorun interaction record",
+    "type": "object",
+    "additionalProperties": False,
+    "required": [
+        "record_version", "record_id", "session_id", "participant", "framework", "seed",
+        "lap", "task", "task_index", "episode", "iteration", "transcript", "pelvis_pitch_deg",
+        "interpretation", "params_before", "params_after", "decision", "likert", "reward",
+        "episode_end", "latency_s", "timestamp",
+    ],
+    "properties": {
+        "record_version": {"const": RECORD_VERSION},
+        "record_id": {"type": "string"},
+        "session_id": {"type": "string"},
+        "participant": {"type": "string"},
+        "framework": {"type": "string"},
+        "seed": {"type": "integer"},
+        "lap": {"type": "integer", "minimum": 1},
+        "task": {"type": "string"},
+        "task_index": {"type": "integer", "minimum": 0},
+        "episode": {"type": "integer", "minimum": 1},
+        "iteration": {"type": "integer", "minimum": 1},
+        "transcript": {"type": "string"},
+        "pelvis_pitch_deg": {"type": "number"},
+        "interpretation": INTERPRETATION_SCHEMA,
+        "params_before": _PARAMS,
+        "params_after": _PARAMS,
+        "decision": {"type": "object"},
+        "likert": {"type": "integer", "minimum": 1, "maximum": 7},
+        "reward": {"type": "number", "minimum": -1, "maximum": 1},
+        "episode_end": {"enum": [None, "satisfied", "iteration_cap", "gave_up", "single_shot"]},
+        "latency_s": {"type": "object", "additionalProperties": {"type": "number"}},
+        "timestamp": {"type": "string", "format": "date-time"},
+    },
+}
+
+_VALIDATOR = jsonschema.Draft202012Validator(RECORD_SCHEMA)
+
+
+@dataclass(frozen=True)
+class Interaction:
+    record_id: str
+    session_id: str
+    participant: str
+    framework: str
+    seed: int
+    lap: int
+    task: str
+    task_index: int
+    episode: int
+    iteration: int
+    transcript: str
+    pelvis_pitch_deg: float
+    interpretation: dict[str, Any]
+    params_before: dict[str, float]
+    params_after: dict[str, float]
+    decision: dict[str, Any]
+    likert: int
+    reward: float
+    episode_end: str | None
+    latency_s: dict[str, float]
+    timestamp: str
+    record_version: int = RECORD_VERSION
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+def validate_record(record: dict[str, Any]) -> None:
+    errors = [e.message for e in _VALIDATOR.iter_errors(record)]
+    if errors:
+        raise ValueError("record violates the schema: " + "; ".join(errors))
+
+
+def record_id(session_id: str, lap: int, task_index: int, iteration: int) -> str:
+    return f"{session_id}/L{lap}/T{task_index}/I{iteration}"
