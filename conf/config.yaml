@@ -26,6 +26,10 @@ session:
 ui:
   progress: true
 
+debug:
+  # Fault injection (tests): SIGKILL the process after this many records. Cleared on resume.
+  sigkill_after_records: null
+
 hydra:
   run:
     dir: ${exorun.run_dir:${resume},outputs/${now:%Y-%m-%d}/${now:%H-%M-%S-%f}_${user.id}_${framework.name}}

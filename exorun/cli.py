@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib.util
 import os
 import sys
 import traceback
@@ -18,7 +19,22 @@ from exorun.config import validate
 from exorun.errors import ConfigError, ExorunError
 from exorun.factory import build_components, session_spec
 from exorun.protocol.session import Session
+from exorun.tracking.mlflow_tracker import prefetch_mlflow
 from exorun.ui import SessionProgress
+
+if not any(arg.replace(" ", "") == "tracking=none" for arg in sys.argv[1:]):
+    prefetch_mlflow()
+
+
+def config_path() -> str:
+    """The installed wheel ships conf/ as `exorun.conf`; a source checkout reads conf/ directly."""
+    try:
+        if importlib.util.find_spec("exorun.conf") is not None:
+            return "pkg://exorun.conf"
+    except ModuleNotFoundError:
+        pass
+    return str(Path(__file__).resolve().parent.parent / "conf")
+
 
 OmegaConf.register_new_resolver(
     "exorun.run_dir", lambda resume, default: resume if resume else default, replace=True
@@ -29,7 +45,7 @@ OmegaConf.register_new_resolver(
 )
 
 console = Console(stderr=False, highlight=False)
-err_console = Console(stderr=True, highlight=False)
+err_console = Console(stderr=True, highlight=False, soft_wrap=True)
 
 
 def load_resumed_config(run_dir: Path) -> DictConfig:
@@ -41,6 +57,7 @@ def load_resumed_config(run_dir: Path) -> DictConfig:
         )
     cfg = OmegaConf.load(path)
     cfg.resume = str(run_dir)
+    cfg.debug.sigkill_after_records = None  # a fault injected once is not injected again
     return cfg  # type: ignore[return-value]
 
 
@@ -58,7 +75,7 @@ def run_session(cfg: DictConfig, run_dir: Path, launch_dir: Path, show_progress:
     return result.summary
 
 
-@hydra.main(version_base="1.3", config_path="pkg://exorun.conf", config_name="config")
+@hydra.main(version_base="1.3", config_path=config_path(), config_name="config")
 def main(cfg: DictConfig) -> dict | None:
     hc = HydraConfig.get()
     multirun = hc.mode == RunMode.MULTIRUN
@@ -93,10 +110,11 @@ def main(cfg: DictConfig) -> dict | None:
             f"[bold yellow]exorun: interrupted; torque zeroed.[/] Resume with: exorun resume={run_dir}"
         )
         sys.exit(130)
-    title = (f"{summary['participant']} · {summary['framework']} · seed {summary['seed']} · "
-             "simulated participant")
+    title = (
+        f"{summary['participant']} · {summary['framework']} · seed {summary['seed']} · simulated participant"
+    )
     console.print(lap_table(summary, title))
-    console.print(f"run directory: {run_dir}")
+    console.print(f"run directory: {run_dir}", soft_wrap=True)
     return summary
 
 

@@ -44,8 +44,9 @@ def _int(cfg: DictConfig, key: str, lo: int, hi: int | None = None) -> int:
     return value
 
 
-def _num(cfg: DictConfig, key: str, lo: float | None = None, hi: float | None = None,
-         open_lo: bool = False) -> float:
+def _num(
+    cfg: DictConfig, key: str, lo: float | None = None, hi: float | None = None, open_lo: bool = False
+) -> float:
     value = _get(cfg, key)
     if isinstance(value, bool) or not isinstance(value, int | float):
         raise ConfigError(f"`{key}` must be a number, got {value!r}")
@@ -54,7 +55,9 @@ def _num(cfg: DictConfig, key: str, lo: float | None = None, hi: float | None = 
     if bad_lo or bad_hi:
         lo_txt = "" if lo is None else (f"> {lo}" if open_lo else f">= {lo}")
         hi_txt = "" if hi is None else f"<= {hi}"
-        raise ConfigError(f"`{key}` = {value} is out of range: it must be {' and '.join(t for t in (lo_txt, hi_txt) if t)}.")
+        raise ConfigError(
+            f"`{key}` = {value} is out of range: it must be {' and '.join(t for t in (lo_txt, hi_txt) if t)}."
+        )
     return float(value)
 
 
@@ -113,7 +116,7 @@ def validate(cfg: DictConfig) -> None:
     tasks = _get(cfg, "track.tasks")
     if not tasks:
         raise ConfigError("`track.tasks` is empty: list at least one task.")
-    for i, task in enumerate(tasks):
+    for i, _task in enumerate(tasks):
         _choice(cfg, f"track.tasks.{i}.name", TRACK_TASKS)
         _choice(cfg, f"track.tasks.{i}.environment", ENVIRONMENTS)
     # hardware

@@ -34,6 +34,7 @@ def session_spec(cfg: DictConfig) -> SessionSpec:
         imu_capture_s=float(s.imu_capture_s),
         calibration_s=float(s.calibration_s),
         recalibrate=bool(s.recalibrate),
+        sigkill_after_records=cfg.debug.sigkill_after_records,
     )
 
 
@@ -76,7 +77,9 @@ def build_participant(cfg: DictConfig, world: SimWorld) -> SimulatedParticipant:
         speech=SpeechStyle(**OmegaConf.to_container(u.speech)),  # type: ignore[arg-type]
         phrases=PhraseBank(
             phrases=OmegaConf.to_container(ph.phrases),  # type: ignore[arg-type]
-            ambiguous=list(ph.ambiguous), small=list(ph.small), large=list(ph.large),
+            ambiguous=list(ph.ambiguous),
+            small=list(ph.small),
+            large=list(ph.large),
         ),
         world=world,
         patience_iterations=int(u.patience_iterations),
@@ -85,25 +88,31 @@ def build_participant(cfg: DictConfig, world: SimWorld) -> SimulatedParticipant:
 
 def build_interpreter(cfg: DictConfig) -> RulesInterpreter:
     m = cfg.model
-    return RulesInterpreter(PitchThresholds(float(m.slope_deg), float(m.gentle_deg),
-                                            float(m.moderate_deg), float(m.steep_deg)))
+    return RulesInterpreter(
+        PitchThresholds(float(m.slope_deg), float(m.gentle_deg), float(m.moderate_deg), float(m.steep_deg))
+    )
 
 
 def build_tracker(cfg: DictConfig, run_dir: Path, launch_dir: Path) -> Any:
     t = cfg.tracking
     if t.kind == "none":
         return NullTracker()
-    tags = {"participant": str(cfg.user.id), "framework": str(cfg.framework.name),
-            "seed": str(cfg.seed), "participant_kind": str(cfg.user.kind)}
-    return MlflowTracker(resolve_uri(str(t.uri), launch_dir), str(t.experiment), cfg, run_dir,
-                         tags, run_name=run_dir.name)
+    tags = {
+        "participant": str(cfg.user.id),
+        "framework": str(cfg.framework.name),
+        "seed": str(cfg.seed),
+        "participant_kind": str(cfg.user.kind),
+    }
+    return MlflowTracker(
+        resolve_uri(str(t.uri), launch_dir), str(t.experiment), cfg, run_dir, tags, run_name=run_dir.name
+    )
 
 
 def resolve_uri(uri: str, launch_dir: Path) -> str:
     """A relative sqlite path is relative to where exorun was launched."""
     prefix = "sqlite:///"
     if uri.startswith(prefix) and not uri.startswith(prefix + "/"):
-        path = (launch_dir / uri[len(prefix):]).resolve()
+        path = (launch_dir / uri[len(prefix) :]).resolve()
         path.parent.mkdir(parents=True, exist_ok=True)
         return prefix + str(path)
     return uri

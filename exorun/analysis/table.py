@@ -10,10 +10,10 @@ from rich.table import Table
 COLUMNS = (
     ("episodes", "episodes", "{:d}"),
     ("one_shot_rate", "one-shot", "{:.0%}"),
-    ("no_improvement_rate", "no improvement", "{:.0%}"),
-    ("mean_terminal_likert", "terminal Likert", "{:.2f}"),
-    ("mean_within_episode_gain", "within-episode gain", "{:+.2f}"),
-    ("mean_iterations", "iterations/episode", "{:.2f}"),
+    ("no_improvement_rate", "no-improve", "{:.0%}"),
+    ("mean_terminal_likert", "end Likert", "{:.2f}"),
+    ("mean_within_episode_gain", "gain", "{:+.2f}"),
+    ("mean_iterations", "iters/ep", "{:.2f}"),
 )
 
 
@@ -28,4 +28,8 @@ def lap_table(summary: Mapping[str, Any], title: str) -> Table:
         table.add_column(header, justify="right")
     for lap, metrics in summary["laps"].items():
         table.add_row(lap.removeprefix("lap_"), *(fmt(metrics[k], p) for k, _, p in COLUMNS))
+    table.caption = (
+        "one-shot: first rating ≥ 5 · no-improve: not one-shot and last ≤ first · "
+        "gain: last − first over loop-engaged episodes"
+    )
     return table

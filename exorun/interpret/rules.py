@@ -26,10 +26,23 @@ _CUES: list[tuple[str, str, str]] = [
     ("delay", "decrease", r"\b(decrease|reduce|less|shorter|cut)\b.{0,12}\b(delay|offset)\b"),
     ("delay", "increase", r"too (early|soon)|\blater\b|before i'?m ready|wait (a|longer|until)|hold off"),
     ("delay", "decrease", r"too late|\blate\b|\blags?\b|lagging|delayed|sooner|earlier|behind|quicker"),
-    ("scale", "increase", r"\b(increase|more|raise)\b.{0,12}\b(scale|assist\w*|help|support|push|power|force|torque)\b"),
-    ("scale", "decrease", r"\b(decrease|reduce|less|lower)\b.{0,12}\b(scale|assist\w*|help|support|push|power|force|torque)\b"),
+    (
+        "scale",
+        "increase",
+        r"\b(increase|more|raise)\b.{0,12}\b(scale|assist\w*|help|support|push|power|force|torque)\b",
+    ),
+    (
+        "scale",
+        "decrease",
+        r"\b(decrease|reduce|less|lower)\b.{0,12}\b(scale|assist\w*|help|support|push|power|force|torque)\b",
+    ),
     ("scale", "increase", r"stronger|too weak|not enough|barely|turn it up|crank|harder|more help|boost"),
-    ("scale", "decrease", r"too (strong|much|hard|forceful)|tone it down|weaker|softer|gentler|overpower|turn it down|ease off|back off"),
+    (
+        "scale",
+        "decrease",
+        r"too (strong|much|hard|forceful)|tone it down|weaker|softer|gentler|overpower"
+        r"|turn it down|ease off|back off",
+    ),
 ]
 _EFFORT_UP = r"exhaust|tired|hard work|working (really |so )?hard|struggl|out of breath|burn|heavy|effort"
 _EFFORT_DOWN = r"\beasy\b|relaxed|effortless"
@@ -65,7 +78,7 @@ def parse_intent(transcript: str) -> tuple[str, str]:
         # Both named: one direction field only, so report it when they agree.
         agree = found["scale"] == found["delay"]
         return "both", found["scale"] if agree else "none"
-    (parameter, direction), = found.items()
+    ((parameter, direction),) = found.items()
     return parameter, direction
 
 

@@ -34,7 +34,7 @@ def render_scene(task: str, environment: str, seed: int, label: str, size: int =
         step = 3.0
         dark = False
         while y < h:
-            y1 = min(h, int(round(y + step)))
+            y1 = min(h, round(y + step))
             if dark:
                 img[y:y1] *= 0.55
             dark = not dark

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import os
+import signal
 import time
 import uuid
 from collections.abc import Callable, Sequence
@@ -49,6 +50,9 @@ class SessionSpec:
     imu_capture_s: float = 2.0
     calibration_s: float = 10.0
     recalibrate: bool = False
+    # Fault injection for the kill-and-resume test: SIGKILL ourselves after writing this
+    # many records to the run file but before the participant history (the worst moment).
+    sigkill_after_records: int | None = None
 
 
 @dataclass
@@ -165,7 +169,7 @@ class Session:
         if calibration is None or self.spec.recalibrate:
             return S.CALIBRATE
         self.cursor.baseline_pitch_deg = float(calibration["baseline_pitch_deg"])
-        self._last_info = {"calibration": "reused"}
+        self._last_info = {**self._last_info, "calibration": "reused"}
         return S.LAP_START
 
     def _calibrate(self) -> State:
@@ -220,9 +224,7 @@ class Session:
         t0 = time.perf_counter()
         transcript = p.participant.speak(c.params, label)
         t_speech = time.perf_counter()
-        out = p.interpreter.interpret(
-            InterpreterInput(transcript, c.pitch_rel_deg, c.frame, c.params)
-        )
+        out = p.interpreter.interpret(InterpreterInput(transcript, c.pitch_rel_deg, c.frame, c.params))
         decision = p.policy.propose(out.interpretation, c.params, label)
         t_policy = time.perf_counter()
         applied = p.device.apply(decision.params)
@@ -258,6 +260,8 @@ class Session:
         ).to_dict()
         # Durable first (run file, then participant history), learn second.
         self._writer.append(rec)
+        if self.spec.sigkill_after_records == len(self.records) + 1:
+            os.kill(os.getpid(), signal.SIGKILL)
         p.store.append(rec)
         self.records.append(rec)
         p.tracker.log_iteration(rec, step=len(self.records))
@@ -271,8 +275,14 @@ class Session:
         if (c.lap, c.task_index) not in self._done_tasks:
             self._done_tasks.add((c.lap, c.task_index))
             self._progress.append(
-                {"lap": c.lap, "task_index": c.task_index, "task": c.task_name,
-                 "params": c.params.to_dict(), "episode": c.episode, "timestamp": _now()}
+                {
+                    "lap": c.lap,
+                    "task_index": c.task_index,
+                    "task": c.task_name,
+                    "params": c.params.to_dict(),
+                    "episode": c.episode,
+                    "timestamp": _now(),
+                }
             )
         if c.task_index + 1 < len(self.spec.tasks):
             c.task_index += 1
@@ -343,8 +353,14 @@ class Session:
             if not c.resume_in_episode:
                 self._done_tasks.discard((c.lap, c.task_index))
         finished = c.lap > self.spec.laps
-        self._last_info = {"resumed_from": {"lap": c.lap, "task_index": c.task_index,
-                                            "iteration": c.iteration, "records": len(self.records)}}
+        self._last_info = {
+            "resumed_from": {
+                "lap": c.lap,
+                "task_index": c.task_index,
+                "iteration": c.iteration,
+                "records": len(self.records),
+            }
+        }
         if finished:
             self.summary = self._summary()
         return finished
@@ -371,9 +387,16 @@ class Session:
         stamp = datetime.now(UTC).strftime("%Y%m%dT%H%M%S")
         sid = f"{self.spec.participant_id}-{self.spec.framework}-{stamp}-{uuid.uuid4().hex[:6]}"
         self.run_dir.mkdir(parents=True, exist_ok=True)
-        _write_json(meta_path, {"session_id": sid, "participant": self.spec.participant_id,
-                                "framework": self.spec.framework, "seed": self.spec.seed,
-                                "created": _now()})
+        _write_json(
+            meta_path,
+            {
+                "session_id": sid,
+                "participant": self.spec.participant_id,
+                "framework": self.spec.framework,
+                "seed": self.spec.seed,
+                "created": _now(),
+            },
+        )
         return sid
 
 

@@ -8,13 +8,35 @@ the killed process had not (counted from the run's own metric history).
 from __future__ import annotations
 
 import json
+import queue
 import subprocess
 import threading
-from collections.abc import Mapping
+import time
+import warnings
+from collections.abc import Callable, Mapping
+from datetime import datetime
 from pathlib import Path
 from typing import Any
 
 from omegaconf import DictConfig, OmegaConf
+
+_prefetch: threading.Thread | None = None
+
+
+def prefetch_mlflow() -> None:
+    """Start importing mlflow (≈1.2 s with its SQLite store) on a background thread now, so
+    it overlaps config composition; every later mlflow import waits for this one (two threads
+    importing mlflow at once can see a half-initialised module)."""
+    global _prefetch
+    if _prefetch is None:
+        _prefetch = threading.Thread(target=_import_mlflow, name="exorun-mlflow-import", daemon=True)
+        _prefetch.start()
+
+
+def _import_mlflow() -> None:
+    import mlflow
+    import mlflow.entities
+    import mlflow.store.tracking.sqlalchemy_store  # noqa: F401
 
 
 class NullTracker:
@@ -40,33 +62,104 @@ def flatten(cfg: Mapping[str, Any], prefix: str = "") -> dict[str, str]:
 
 def git_commit() -> str:
     try:
-        return subprocess.run(
-            ["git", "rev-parse", "HEAD"], capture_output=True, text=True, timeout=2,
-            cwd=Path(__file__).resolve().parent,
-        ).stdout.strip() or "unknown"
+        return (
+            subprocess.run(
+                ["git", "rev-parse", "HEAD"],
+                capture_output=True,
+                text=True,
+                timeout=2,
+                cwd=Path(__file__).resolve().parent,
+            ).stdout.strip()
+            or "unknown"
+        )
     except (OSError, subprocess.SubprocessError):
         return "unknown"
 
 
 class MlflowTracker:
-    def __init__(self, uri: str, experiment: str, cfg: DictConfig, run_dir: Path,
-                 tags: Mapping[str, str], run_name: str):
+    """Every MLflow call runs on one worker thread, in order, so the session never waits on
+    the tracking backend (import ≈0.7 s, SQLite commits, HTTP); `finish` drains the queue."""
+
+    def __init__(
+        self,
+        uri: str,
+        experiment: str,
+        cfg: DictConfig,
+        run_dir: Path,
+        tags: Mapping[str, str],
+        run_name: str,
+    ):
         self.uri = uri
         self.experiment = experiment
         self.run_dir = run_dir
         self.tags = dict(tags)
         self.run_name = run_name
         self.params = flatten(OmegaConf.to_container(cfg, resolve=True))  # type: ignore[arg-type]
-        self._pending: list[Any] = []
-        self._client: Any = None
         self.run_id: str | None = None
-        # Importing mlflow costs ~0.7 s; do it while the session calibrates and runs.
-        self._import = threading.Thread(target=_import_mlflow, daemon=True)
-        self._import.start()
+        self.error: BaseException | None = None
+        self._pending: list[tuple[str, float, int, int]] = []
+        self._queue: queue.Queue[Callable[[], None] | None] = queue.Queue()
+        self._client: Any = None
+        self._worker = threading.Thread(target=self._work, name="exorun-mlflow", daemon=True)
+        self._worker.start()
 
-    def _ensure_client(self) -> Any:
+    # -- session side: enqueue only -----------------------------------------------------
+    def start(self, session_id: str, resumed: bool = False) -> None:
+        self._queue.put(lambda: self._start(session_id, resumed))
+
+    def catch_up(self, records: list[dict[str, Any]]) -> None:
+        self._queue.put(lambda: self._catch_up(list(records)))
+
+    def log_iteration(self, record: dict[str, Any], step: int) -> None:
+        ts = int(1000 * datetime.fromisoformat(record["timestamp"]).timestamp())
+        after = record["params_after"]
+        for key, value in (
+            ("likert", record["likert"]),
+            ("reward", record["reward"]),
+            ("scale_pct", after["scale_pct"]),
+            ("delay_s", after["delay_s"]),
+        ):
+            self._pending.append((key, float(value), ts, step))
+
+    def log_lap(self, lap: int, metrics: Mapping[str, Any]) -> None:
+        ts = int(time.time() * 1000)
+        for key, value in metrics.items():
+            if value is not None:
+                self._pending.append((f"lap_{key}", float(value), ts, lap))
+        self._send_pending()
+
+    def finish(self, status: str, summary: dict[str, Any] | None = None, timeout_s: float = 60.0) -> None:
+        self._send_pending()
+        self._queue.put(lambda: self._finish(status))
+        self._queue.put(None)
+        self._worker.join(timeout_s)
+        if self.error is not None:
+            warnings.warn(
+                f"MLflow logging failed ({self.error}); the run's records are complete on disk in "
+                f"{self.run_dir} and can be re-logged.",
+                stacklevel=2,
+            )
+
+    def _send_pending(self) -> None:
+        batch, self._pending = self._pending, []
+        if batch:
+            self._queue.put(lambda: self._log_metrics(batch))
+
+    # -- worker side --------------------------------------------------------------------
+    def _work(self) -> None:
+        while (job := self._queue.get()) is not None:
+            if self.error is not None:
+                continue  # the backend failed once: keep draining, the JSONL stays the record
+            try:
+                job()
+            except Exception as exc:
+                self.error = exc
+
+    def _client_(self) -> Any:
         if self._client is None:
-            self._import.join()
+            prefetch_mlflow()
+            assert _prefetch is not None
+            _prefetch.join()
             from mlflow import MlflowClient
 
             self._client = MlflowClient(tracking_uri=self.uri)
@@ -81,78 +174,44 @@ class MlflowTracker:
         except Exception:  # another job created it first (sweeps): use theirs
             return client.get_experiment_by_name(self.experiment).experiment_id
 
-    def start(self, session_id: str, resumed: bool = False) -> None:
-        from mlflow.entities import Param, RunTag
+    def _start(self, session_id: str, resumed: bool) -> None:
+        from mlflow.entities import Param
 
-        client = self._ensure_client()
+        client = self._client_()
         id_file = self.run_dir / "mlflow_run_id"
         if resumed and id_file.exists():
             self.run_id = id_file.read_text().strip()
             client.update_run(self.run_id, status="RUNNING")
             return
         run = client.create_run(
-            self._experiment_id(client), run_name=self.run_name,
-            tags={**self.tags, "session_id": session_id},
+            self._experiment_id(client),
+            run_name=self.run_name,
+            tags={**self.tags, "session_id": session_id, "git_commit": git_commit()},
         )
         self.run_id = run.info.run_id
         id_file.write_text(self.run_id)
         params = [Param(k, v[:6000]) for k, v in self.params.items()]
-        # log_batch accepts at most 100 params per request.
-        for i in range(0, len(params), 100):
-            client.log_batch(self.run_id, params=params[i : i + 100],
-                             tags=[RunTag("git_commit", git_commit())] if i == 0 else [])
+        for i in range(0, len(params), 100):  # log_batch takes at most 100 params a request
+            client.log_batch(self.run_id, params=params[i : i + 100])
 
-    def catch_up(self, records: list[dict[str, Any]]) -> None:
-        client = self._ensure_client()
-        logged = len(client.get_metric_history(self.run_id, "likert"))
+    def _catch_up(self, records: list[dict[str, Any]]) -> None:
+        logged = len(self._client_().get_metric_history(self.run_id, "likert"))
         for step, rec in enumerate(records[logged:], start=logged + 1):
             self.log_iteration(rec, step)
-        self._flush()
+        batch, self._pending = self._pending, []
+        self._log_metrics(batch)
 
-    def log_iteration(self, record: dict[str, Any], step: int) -> None:
+    def _log_metrics(self, batch: list[tuple[str, float, int, int]]) -> None:
         from mlflow.entities import Metric
 
-        ts = int(1000 * _epoch(record["timestamp"]))
-        after = record["params_after"]
-        for key, value in (("likert", record["likert"]), ("reward", record["reward"]),
-                           ("scale_pct", after["scale_pct"]), ("delay_s", after["delay_s"])):
-            self._pending.append(Metric(key, float(value), ts, step))
+        metrics = [Metric(k, v, ts, step) for k, v, ts, step in batch]
+        for i in range(0, len(metrics), 1000):
+            self._client_().log_batch(self.run_id, metrics=metrics[i : i + 1000])
 
-    def log_lap(self, lap: int, metrics: Mapping[str, Any]) -> None:
-        import time
-
-        from mlflow.entities import Metric
-
-        ts = int(time.time() * 1000)
-        for key, value in metrics.items():
-            if value is not None:
-                self._pending.append(Metric(f"lap_{key}", float(value), ts, lap))
-        self._flush()
-
-    def _flush(self) -> None:
-        client = self._ensure_client()
-        for i in range(0, len(self._pending), 1000):
-            client.log_batch(self.run_id, metrics=self._pending[i : i + 1000])
-        self._pending.clear()
-
-    def finish(self, status: str, summary: dict[str, Any] | None = None) -> None:
-        if self.run_id is None:
-            return
-        client = self._ensure_client()
-        self._flush()
+    def _finish(self, status: str) -> None:
+        client = self._client_()
         for name in ("config.yaml", "interactions.jsonl", "summary.json", "events.jsonl"):
             path = self.run_dir / name
             if path.exists():
                 client.log_artifact(self.run_id, str(path))
         client.set_terminated(self.run_id, status=status)
-
-
-def _import_mlflow() -> None:
-    import mlflow
-    import mlflow.entities  # noqa: F401
-
-
-def _epoch(timestamp: str) -> float:
-    from datetime import datetime
-
-    return datetime.fromisoformat(timestamp).timestamp()

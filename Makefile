@@ -1,0 +1,16 @@
+.PHONY: install run test bench lint
+
+install:
+	python3 -m pip install .
+
+run: install
+	exorun
+
+test:
+	bash scripts/test.sh
+
+bench:
+	python3 bench/bench_foundation.py
+
+lint:
+	python3 -m ruff check . && python3 -m ruff format --check exorun

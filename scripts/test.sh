@@ -1,0 +1,10 @@
+#!/usr/bin/env bash
+# README command 2 (and what .ci/run calls): install what the tests need, lint, run every test.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+export PIP_DISABLE_PIP_VERSION_CHECK=1
+# A non-editable install: the CLI tests run the installed `exorun` from other directories.
+python3 -m pip install --quiet ".[test]"
+python3 -m ruff check .
+# pytest exits 5 when it collects no tests; with `set -e` that fails the run, as it should.
+python3 -m pytest -q "$@"

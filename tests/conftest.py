@@ -1,0 +1,59 @@
+from __future__ import annotations
+
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from hydra import compose, initialize_config_dir
+
+import exorun.cli  # noqa: F401  (registers the resolvers the config uses)
+from exorun.factory import build_components, session_spec
+from exorun.protocol.session import Session
+
+REPO = Path(__file__).resolve().parent.parent
+CONF = REPO / "conf"
+
+
+@pytest.fixture
+def make_cfg():
+    def _make(*overrides: str):
+        with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+            return compose("config", overrides=["tracking=none", *overrides])
+
+    return _make
+
+
+@pytest.fixture
+def run_session(tmp_path):
+    """Run a session in-process; returns (result, events)."""
+
+    def _run(cfg, run_dir: Path | None = None):
+        from exorun.config import validate
+
+        validate(cfg)
+        d = run_dir or tmp_path / "run"
+        events = []
+        session = Session(session_spec(cfg), build_components(cfg, d, tmp_path), d, [events.append])
+        return session.run(), events
+
+    return _run
+
+
+def exorun_cmd() -> list[str]:
+    exe = shutil.which("exorun")
+    return [exe] if exe else [sys.executable, "-m", "exorun.cli"]
+
+
+@pytest.fixture
+def cli(tmp_path):
+    def _cli(*args: str, timeout: float = 120, check: bool = True):
+        proc = subprocess.run(
+            [*exorun_cmd(), *args], cwd=tmp_path, capture_output=True, text=True, timeout=timeout
+        )
+        if check and proc.returncode != 0:
+            raise AssertionError(f"exorun {args} failed ({proc.returncode}):\n{proc.stdout}\n{proc.stderr}")
+        return proc
+
+    return _cli
