@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import importlib.util
-import os
 import sys
 import traceback
 from pathlib import Path
@@ -21,9 +20,6 @@ from exorun.factory import build_components, session_spec
 from exorun.protocol.session import Session
 from exorun.tracking.mlflow_tracker import prefetch_mlflow
 from exorun.ui import SessionProgress
-
-if not any(arg.replace(" ", "") == "tracking=none" for arg in sys.argv[1:]):
-    prefetch_mlflow()
 
 
 def config_path() -> str:
@@ -75,13 +71,25 @@ def run_session(cfg: DictConfig, run_dir: Path, launch_dir: Path, show_progress:
     return result.summary
 
 
+def main() -> None:
+    """Console entry point: start importing mlflow while Hydra composes the config."""
+    if not any(arg.replace(" ", "") == "tracking=none" for arg in sys.argv[1:]):
+        prefetch_mlflow()
+    hydra_main()
+
+
 @hydra.main(version_base="1.3", config_path=config_path(), config_name="config")
-def main(cfg: DictConfig) -> dict | None:
+def hydra_main(cfg: DictConfig) -> dict | None:
     hc = HydraConfig.get()
     multirun = hc.mode == RunMode.MULTIRUN
     launch_dir = Path(hc.runtime.cwd)
     try:
         if cfg.resume:
+            ignored = [o for o in hc.overrides.task if not o.startswith("resume=")]
+            if ignored:
+                err_console.print(
+                    f"[yellow]exorun: resuming uses the run's own config; ignoring {' '.join(ignored)}[/]"
+                )
             run_dir = Path(str(cfg.resume))
             if not run_dir.is_absolute():
                 run_dir = launch_dir / run_dir
@@ -119,5 +127,4 @@ def main(cfg: DictConfig) -> dict | None:
 
 
 if __name__ == "__main__":
-    os.environ.setdefault("HYDRA_FULL_ERROR", "0")
     main()

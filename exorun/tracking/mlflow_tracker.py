@@ -60,20 +60,18 @@ def flatten(cfg: Mapping[str, Any], prefix: str = "") -> dict[str, str]:
     return out
 
 
-def git_commit() -> str:
-    try:
-        return (
-            subprocess.run(
-                ["git", "rev-parse", "HEAD"],
-                capture_output=True,
-                text=True,
-                timeout=2,
-                cwd=Path(__file__).resolve().parent,
+def git_commit(*dirs: Path) -> str:
+    """HEAD of the first git checkout among `dirs` (launch dir first, then exorun's source)."""
+    for d in (*dirs, Path(__file__).resolve().parent):
+        try:
+            out = subprocess.run(
+                ["git", "rev-parse", "HEAD"], capture_output=True, text=True, timeout=2, cwd=d
             ).stdout.strip()
-            or "unknown"
-        )
-    except (OSError, subprocess.SubprocessError):
-        return "unknown"
+        except (OSError, subprocess.SubprocessError):
+            continue
+        if out:
+            return out
+    return "unknown"
 
 
 class MlflowTracker:
@@ -186,7 +184,7 @@ class MlflowTracker:
         run = client.create_run(
             self._experiment_id(client),
             run_name=self.run_name,
-            tags={**self.tags, "session_id": session_id, "git_commit": git_commit()},
+            tags={**self.tags, "session_id": session_id, "git_commit": git_commit(Path.cwd())},
         )
         self.run_id = run.info.run_id
         id_file.write_text(self.run_id)
