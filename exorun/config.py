@@ -18,8 +18,8 @@ DELAY_LIMIT_S = 0.3
 TRACK_TASKS = tuple(t for t in TASKS if t != "unknown")
 
 KINDS = {
-    "framework.kind": ("bandit",),
-    "model.kind": ("rules",),
+    "framework.kind": ("bandit", "values"),
+    "model.kind": ("rules", "noisy_rules"),
     "hardware.kind": ("sim",),
     "participant.kind": ("simulated",),
     "asr.kind": ("text",),
@@ -106,6 +106,13 @@ def validate(cfg: DictConfig) -> None:
             raise ConfigError(f"`bandit.context` has {field!r}; allowed fields: {', '.join(CONTEXT_FIELDS)}.")
     # framework
     _int(cfg, "framework.max_iterations", 1, 100)
+    _choice(cfg, "framework.learn_from", ("own", "all"))
+    if _get(cfg, "framework.kind") == "values" and not _get(cfg, "framework.loop"):
+        if _get(cfg, "framework.max_iterations") != 1:
+            raise ConfigError("`framework.max_iterations` must be 1 when `framework.loop` is false.")
+    if _get(cfg, "model.kind") == "noisy_rules":
+        for key in ("freeze_rate", "ignore_imu_rate", "flip_rate"):
+            _probability(cfg, f"model.{key}")
     # session
     _num(cfg, "session.initial_scale_pct", 0.0, SCALE_LIMIT_PCT)
     _num(cfg, "session.initial_delay_s", 0.0, DELAY_LIMIT_S)

@@ -10,8 +10,12 @@ from omegaconf import DictConfig, OmegaConf
 
 from exorun.bandit.arms import ArmGrid
 from exorun.bandit.context import ContextEncoder
+from exorun.frameworks.base import Policy
 from exorun.frameworks.f3 import F3Policy
+from exorun.frameworks.recommender import ValueProposalPolicy
 from exorun.hardware.sim import SimExo
+from exorun.interpret.base import Interpreter
+from exorun.interpret.noisy import NoisyRulesInterpreter
 from exorun.interpret.rules import PitchThresholds, RulesInterpreter
 from exorun.participants.simulated import Perception, PhraseBank, SimulatedParticipant, SpeechStyle
 from exorun.participants.world import Body, SimWorld
@@ -35,10 +39,14 @@ def session_spec(cfg: DictConfig) -> SessionSpec:
         calibration_s=float(s.calibration_s),
         recalibrate=bool(s.recalibrate),
         sigkill_after_records=cfg.debug.sigkill_after_records,
+        learn_from_all_frameworks=str(cfg.framework.learn_from) == "all",
     )
 
 
-def build_policy(cfg: DictConfig) -> F3Policy:
+def build_policy(cfg: DictConfig) -> Policy:
+    f = cfg.framework
+    if f.kind == "values":
+        return ValueProposalPolicy(str(f.name), bool(f.exemplars), bool(f.loop), int(f.max_iterations))
     b = cfg.bandit
     return F3Policy(
         scale_grid=ArmGrid(*map(float, b.scale_range_pct), int(b.scale_arms)),
@@ -86,10 +94,19 @@ def build_participant(cfg: DictConfig, world: SimWorld) -> SimulatedParticipant:
     )
 
 
-def build_interpreter(cfg: DictConfig) -> RulesInterpreter:
+def build_interpreter(cfg: DictConfig) -> Interpreter:
     m = cfg.model
-    return RulesInterpreter(
+    rules = RulesInterpreter(
         PitchThresholds(float(m.slope_deg), float(m.gentle_deg), float(m.moderate_deg), float(m.steep_deg))
+    )
+    if m.kind == "rules":
+        return rules
+    return NoisyRulesInterpreter(
+        rules,
+        seed=int(cfg.seed),
+        freeze_rate=float(m.freeze_rate),
+        ignore_imu_rate=float(m.ignore_imu_rate),
+        flip_rate=float(m.flip_rate),
     )
 
 

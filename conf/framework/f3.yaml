@@ -3,3 +3,4 @@ name: f3
 kind: bandit
 loop: true             # iterate while Likert < 5
 max_iterations: 6      # system-side iteration cap per episode
+learn_from: own        # own: learn from this framework's interactions only | all

@@ -20,13 +20,27 @@ class Policy(Protocol):
     name: str
     loop: bool  # iterate while the rating is below threshold
     max_iterations: int
+    asks_values: bool  # the interpreter is asked for absolute values (F1/F2)
 
     def rebuild(self, history: Sequence[dict[str, Any]]) -> None:
         """Retrain from a participant's full persisted history (records as dicts)."""
 
+    def exemplar(self, task: str) -> dict[str, Any] | None:
+        """A prior interaction to show the interpreter (F2), or None."""
+
     def propose(self, interpretation: Interpretation, current: Params, label: str) -> Decision: ...
 
-    def learn(self, interpretation: Interpretation, decision: Decision, reward: float) -> None: ...
+    def learn(self, record: dict[str, Any]) -> None:
+        """One rated interaction, exactly as recorded."""
+
+
+def is_freeze(interpretation: Interpretation, current: Params) -> bool:
+    """The interpreter names a change but proposes the values already in force (thesis §6.1)."""
+    if interpretation.parameters_to_change == "none":
+        return False
+    scale = current.scale_pct if interpretation.scale_pct is None else interpretation.scale_pct
+    delay = current.delay_s if interpretation.delay_s is None else interpretation.delay_s
+    return abs(scale - current.scale_pct) < 1e-9 and abs(delay - current.delay_s) < 1e-9
 
 
 def likert_reward(likert: int) -> float:

@@ -45,6 +45,7 @@ class F3Policy:
         if credit not in ("acted", "both"):
             raise ValueError(f"credit must be 'acted' or 'both', got {credit!r}")
         self.name = name
+        self.asks_values = False
         self.loop = loop
         self.max_iterations = max_iterations
         self.grids = {"scale": scale_grid, "delay": delay_grid}
@@ -97,8 +98,13 @@ class F3Policy:
             detail["mask_size"][p] = int(mask.sum())
         return Decision(Params(values["scale"], values["delay"]), detail)
 
-    def learn(self, interpretation: Interpretation, decision: Decision, reward: float) -> None:
-        x = self.encoder.encode(interpretation.to_dict())
-        value = {"scale": decision.params.scale_pct, "delay": decision.params.delay_s}
-        for p in self._credited(interpretation.parameters_to_change):
-            self.bandits[p].update(x, self.grids[p].nearest(value[p]), reward)
+    def exemplar(self, task: str) -> None:
+        return None
+
+    def learn(self, record: dict[str, Any]) -> None:
+        interpretation = record["interpretation"]
+        x = self.encoder.encode(interpretation)
+        after = record["params_after"]
+        value = {"scale": after["scale_pct"], "delay": after["delay_s"]}
+        for p in self._credited(interpretation["parameters_to_change"]):
+            self.bandits[p].update(x, self.grids[p].nearest(value[p]), record["reward"])

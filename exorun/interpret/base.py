@@ -17,6 +17,7 @@ class InterpreterInput:
     current: Params
     ask_values: bool = False  # F1/F2 ask for absolute values too
     exemplar: dict[str, Any] | None = None  # F2's best-rated prior interaction
+    key: str = ""  # protocol position; seeds the failure injection of `noisy_rules` only
 
 
 @dataclass(frozen=True)

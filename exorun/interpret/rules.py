@@ -1,7 +1,8 @@
 """The offline interpreter (`model=rules`): keyword rules for intent, IMU pitch for the
 task's gradient, a synthetic-frame classifier for stairs and environment.
 
-What it understands: direct and common indirect phrasings of more/less assistance and
+With `ask_values` (F1/F2) it also proposes absolute values by the step rule in
+`exorun.interpret.values`. What it understands: direct and common indirect phrasings of more/less assistance and
 earlier/later timing (see `_CUES`), explicit "scale"/"delay" words, effort words that
 raise exertion. What it cannot: negations ("not too strong"), comparisons with earlier
 settings, sarcasm, numbers, anything outside the cue list (→ parameters "none"), and
@@ -18,6 +19,7 @@ import numpy as np
 
 from exorun.interpret.base import InterpreterInput, InterpreterOutput
 from exorun.interpret.schema import EXERTIONS, validate_interpretation
+from exorun.interpret.values import propose_values
 from exorun.types import Frame
 
 # (parameter, direction, pattern); the first delay cue and the first scale cue found win.
@@ -128,7 +130,7 @@ class RulesInterpreter:
             task = "ramp_ascent" if pitch > 0 else "ramp_descent"
         grade = _grade(abs(pitch), self.th) if task != "level_ground_walking" else "none"
         exertion = _exertion(task, request.transcript)
-        reply = {
+        reply: dict[str, object] = {
             "parameters_to_change": parameters,
             "direction": direction,
             "locomotion_task": task,
@@ -136,6 +138,11 @@ class RulesInterpreter:
             "exertion_demand": exertion,
             "environment": environment,
         }
+        if request.ask_values:
+            proposed = propose_values(
+                parameters, direction, request.transcript, request.current, request.exemplar
+            )
+            reply["scale_pct"], reply["delay_s"] = proposed.scale_pct, proposed.delay_s
         interpretation = validate_interpretation(reply)
         return InterpreterOutput(interpretation, time.perf_counter() - t0, tuple(notes))
 

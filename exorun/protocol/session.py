@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from exorun.analysis.metrics import SATISFIED, per_lap_metrics
-from exorun.frameworks.base import Decision, Policy, likert_reward
+from exorun.frameworks.base import Policy, likert_reward
 from exorun.hardware.base import Device
 from exorun.interpret.base import Interpreter, InterpreterInput
 from exorun.perception.camera import FrameSource
@@ -53,6 +53,9 @@ class SessionSpec:
     # Fault injection for the kill-and-resume test: SIGKILL ourselves after writing this
     # many records to the run file but before the participant history (the worst moment).
     sigkill_after_records: int | None = None
+    # A participant's history holds every framework's interactions; by default a policy
+    # learns only from its own (so F3 in a study is not trained by F1/F2's trials).
+    learn_from_all_frameworks: bool = False
 
 
 @dataclass
@@ -159,7 +162,10 @@ class Session:
         if self.resumed:
             self.records = read_jsonl(self.run_dir / "interactions.jsonl")
             store.reconcile(self.records)  # a kill between the two appends loses nothing
-        self.parts.policy.rebuild(store.history())
+        history = store.history()
+        if not self.spec.learn_from_all_frameworks:
+            history = [r for r in history if r["framework"] == self.spec.framework]
+        self.parts.policy.rebuild(history)
         self.parts.tracker.start(self.session_id, resumed=self.resumed)
         if self.resumed:
             self.parts.tracker.catch_up(self.records)
@@ -224,8 +230,24 @@ class Session:
         t0 = time.perf_counter()
         transcript = p.participant.speak(c.params, label)
         t_speech = time.perf_counter()
-        out = p.interpreter.interpret(InterpreterInput(transcript, c.pitch_rel_deg, c.frame, c.params))
+        exemplar = p.policy.exemplar(c.task_name or "")
+        out = p.interpreter.interpret(
+            InterpreterInput(
+                transcript,
+                c.pitch_rel_deg,
+                c.frame,
+                c.params,
+                ask_values=p.policy.asks_values,
+                exemplar=exemplar,
+                key=label,
+            )
+        )
         decision = p.policy.propose(out.interpretation, c.params, label)
+        detail = dict(decision.detail)
+        if p.policy.asks_values:
+            detail["exemplar"] = (
+                None if exemplar is None else {"likert": exemplar["likert"], **exemplar["params_after"]}
+            )
         t_policy = time.perf_counter()
         applied = p.device.apply(decision.params)
         likert = int(p.participant.rate(applied, label))
@@ -247,7 +269,7 @@ class Session:
             interpretation=out.interpretation.to_dict(),
             params_before=c.params.to_dict(),
             params_after=applied.to_dict(),
-            decision=decision.detail,
+            decision=detail,
             likert=likert,
             reward=reward,
             episode_end=end,
@@ -265,7 +287,7 @@ class Session:
         p.store.append(rec)
         self.records.append(rec)
         p.tracker.log_iteration(rec, step=len(self.records))
-        p.policy.learn(out.interpretation, _with_params(decision, applied), reward)
+        p.policy.learn(rec)
         c.params = applied
         self._last_info = {"likert": likert, "end": end}
         return S.ITERATION if end is None else S.TASK_END
@@ -398,10 +420,6 @@ class Session:
             },
         )
         return sid
-
-
-def _with_params(decision: Decision, applied: Params) -> Decision:
-    return Decision(applied, decision.detail)
 
 
 def _now() -> str:

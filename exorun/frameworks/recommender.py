@@ -1,0 +1,57 @@
+"""F1 (single-shot interpreter) and F2 (few-shot recommender): the interpreter proposes
+absolute values; the policy applies them, detects freezes, and (F2) keeps the exemplars.
+
+One class covers both: F1 is `exemplars=False, loop=False`; F2 is `exemplars=True` with one
+correction (`max_iterations=2`); the "F2 with the full loop" ablation only raises the cap.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+from exorun.frameworks.base import Decision, is_freeze
+from exorun.interpret.schema import Interpretation
+from exorun.types import Params
+
+
+def best_exemplar(history: Sequence[dict[str, Any]], task: str) -> dict[str, Any] | None:
+    """The best-rated prior interaction for `task`; among equals the most recent."""
+    best = None
+    for rec in history:
+        if rec["task"] == task and (best is None or rec["likert"] >= best["likert"]):
+            best = rec
+    return best
+
+
+class ValueProposalPolicy:
+    def __init__(self, name: str, exemplars: bool, loop: bool, max_iterations: int):
+        self.name = name
+        self.use_exemplars = exemplars
+        self.loop = loop
+        self.max_iterations = max_iterations
+        self.asks_values = True
+        self._history: list[dict[str, Any]] = []
+
+    def rebuild(self, history: Sequence[dict[str, Any]]) -> None:
+        self._history = [r for r in history if r.get("likert") is not None]
+
+    def exemplar(self, task: str) -> dict[str, Any] | None:
+        if not self.use_exemplars:
+            return None
+        ex = best_exemplar(self._history, task)
+        if ex is None:
+            return None
+        keep = ("task", "transcript", "interpretation", "params_after", "likert")
+        return {k: ex[k] for k in keep}
+
+    def propose(self, interpretation: Interpretation, current: Params, label: str) -> Decision:
+        scale = current.scale_pct if interpretation.scale_pct is None else interpretation.scale_pct
+        delay = current.delay_s if interpretation.delay_s is None else interpretation.delay_s
+        return Decision(
+            Params(float(scale), float(delay)),
+            {"freeze": is_freeze(interpretation, current), "exemplar_used": self.use_exemplars},
+        )
+
+    def learn(self, record: dict[str, Any]) -> None:
+        self._history.append(record)

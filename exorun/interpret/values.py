@@ -1,0 +1,56 @@
+"""The offline step rule F1/F2 use to turn intent into absolute values.
+
+A VLM asked for absolute values answers with numbers; offline, exorun proposes them by
+this documented rule so F1 and F2 run without a model:
+
+1. Each named parameter moves by a step in the spoken direction: scale 3 / 6 / 10 %,
+   delay 0.03 / 0.05 / 0.08 s for "a bit" / plain / "a lot" phrasings.
+2. Anchoring (F2): when an exemplar exists and its value for that parameter lies on the
+   requested side of the current value, the proposal is the exemplar's value instead;
+   with no usable direction the exemplar's value is proposed as is.
+3. Parameters not named keep their current value (with an exemplar and `none`, both
+   take the exemplar's values). Results are clamped to 0–30 % and 0–0.3 s.
+"""
+
+from __future__ import annotations
+
+import re
+from typing import Any
+
+from exorun.types import Params
+
+STEPS = {"scale": (3.0, 6.0, 10.0), "delay": (0.03, 0.05, 0.08)}
+LIMITS = {"scale": 30.0, "delay": 0.3}
+_SMALL = r"\b(a bit|a little|slightly|a tad|just a)\b"
+_LARGE = r"\b(a lot|much|way|really|far|lots)\b"
+
+
+def step_size(transcript: str) -> int:
+    """0 small, 1 plain, 2 large — from the modifiers in the phrasing."""
+    text = transcript.lower()
+    if re.search(_SMALL, text):
+        return 0
+    if re.search(_LARGE, text):
+        return 2
+    return 1
+
+
+def propose_values(
+    parameters: str, direction: str, transcript: str, current: Params, exemplar: dict[str, Any] | None
+) -> Params:
+    values = {"scale": current.scale_pct, "delay": current.delay_s}
+    anchor = None
+    if exemplar is not None:
+        after = exemplar["params_after"]
+        anchor = {"scale": float(after["scale_pct"]), "delay": float(after["delay_s"])}
+    named = ("scale", "delay") if parameters in ("both", "none") else (parameters,)
+    if parameters == "none" and anchor is None:
+        named = ()
+    size = step_size(transcript)
+    for p in named:
+        sign = {"increase": 1.0, "decrease": -1.0}.get(direction, 0.0)
+        target = values[p] + sign * STEPS[p][size]
+        if anchor is not None and (sign == 0.0 or (anchor[p] - values[p]) * sign > 0):
+            target = anchor[p]
+        values[p] = min(LIMITS[p], max(0.0, target))
+    return Params(round(values["scale"], 6), round(values["delay"], 6))
