@@ -11,10 +11,16 @@ defaults:
   - store: run
   - tracking: mlflow
   - _self_
+  # A study protocol (protocols/*.yaml) composes many sessions: `exorun protocol=pilot`.
+  - protocol: null
 
 seed: 0
 # Path of an earlier run directory to resume (see README "Resuming a killed session").
 resume: null
+# With a protocol: run it on N simulated participants drawn from its population model.
+cohort: null
+# Set by a protocol file (protocols/*.yaml); null runs one session.
+study: null
 
 session:
   initial_scale_pct: 15.0
@@ -32,13 +38,17 @@ debug:
 
 hydra:
   run:
-    dir: ${exorun.run_dir:${resume},outputs/${now:%Y-%m-%d}/${now:%H-%M-%S-%f}_${user.id}_${framework.name}}
+    dir: ${exorun.run_dir:${resume},outputs/${now:%Y-%m-%d}/${now:%H-%M-%S-%f}_${exorun.run_name:${oc.select:study.name,null},${user.id},${framework.name}}}
   sweep:
     dir: outputs/multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}
-    subdir: ${hydra.job.num}_${user.id}_${framework.name}
+    subdir: ${hydra.job.num}_${exorun.run_name:${oc.select:study.name,null},${user.id},${framework.name}}
   output_subdir: ${exorun.hydra_subdir:${resume}}
   job:
     chdir: false
+  callbacks:
+    # Creates the MLflow experiment before parallel jobs start; prints the sweep summary.
+    exorun_sweep:
+      _target_: exorun.analysis.sweep.SweepCallback
   help:
     app_name: exorun
     header: |

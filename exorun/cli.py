@@ -35,6 +35,11 @@ def config_path() -> str:
 OmegaConf.register_new_resolver(
     "exorun.run_dir", lambda resume, default: resume if resume else default, replace=True
 )
+OmegaConf.register_new_resolver(
+    "exorun.run_name",
+    lambda study, user, framework: f"study_{study}" if study else f"{user}_{framework}",
+    replace=True,
+)
 # A resumed run keeps its original .hydra/ untouched; the resume invocation's goes beside it.
 OmegaConf.register_new_resolver(
     "exorun.hydra_subdir", lambda resume: ".hydra-resume" if resume else ".hydra", replace=True
@@ -80,6 +85,13 @@ def main() -> None:
 
 @hydra.main(version_base="1.3", config_path=config_path(), config_name="config")
 def hydra_main(cfg: DictConfig) -> dict | None:
+    # Only module-level functions here: the joblib launcher pickles this function by value,
+    # and everything it references must pickle (consoles hold locks; functions go by name).
+    return run_job(cfg)
+
+
+def run_job(cfg: DictConfig) -> dict | None:
+    """One Hydra job: a session, a resumed session or a study; errors become one paragraph."""
     hc = HydraConfig.get()
     multirun = hc.mode == RunMode.MULTIRUN
     launch_dir = Path(hc.runtime.cwd)
@@ -96,6 +108,8 @@ def hydra_main(cfg: DictConfig) -> dict | None:
             cfg = load_resumed_config(run_dir)
         else:
             run_dir = Path(hc.runtime.output_dir)
+        if cfg.get("study") is not None:
+            return _run_study(cfg, run_dir, launch_dir, list(hc.overrides.task), multirun)
         summary = run_session(cfg, run_dir, launch_dir, bool(cfg.ui.progress) and not multirun)
     except ExorunError as exc:
         err_console.print(f"[bold red]exorun: {type(exc).__name__}:[/] {exc}")
@@ -123,6 +137,18 @@ def hydra_main(cfg: DictConfig) -> dict | None:
     )
     console.print(lap_table(summary, title))
     console.print(f"run directory: {run_dir}", soft_wrap=True)
+    return summary
+
+
+def _run_study(
+    cfg: DictConfig, run_dir: Path, launch_dir: Path, overrides: list[str], multirun: bool
+) -> dict:
+    from exorun.protocol.study import FIGURES, run_study, study_table
+
+    summary = run_study(cfg, run_dir, launch_dir, overrides, console, show_progress=not multirun)
+    console.print(study_table(summary))
+    console.print(f"report: {run_dir / 'report.md'}", soft_wrap=True)
+    console.print(f"figures: {', '.join(str(run_dir / 'figures' / f) for f in FIGURES)}", soft_wrap=True)
     return summary
 
 

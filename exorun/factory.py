@@ -110,7 +110,7 @@ def build_interpreter(cfg: DictConfig) -> Interpreter:
     )
 
 
-def build_tracker(cfg: DictConfig, run_dir: Path, launch_dir: Path) -> Any:
+def build_tracker(cfg: DictConfig, run_dir: Path, launch_dir: Path, parent: Any = None) -> Any:
     t = cfg.tracking
     if t.kind == "none":
         return NullTracker()
@@ -121,7 +121,13 @@ def build_tracker(cfg: DictConfig, run_dir: Path, launch_dir: Path) -> Any:
         "participant_kind": str(cfg.user.kind),
     }
     return MlflowTracker(
-        resolve_uri(str(t.uri), launch_dir), str(t.experiment), cfg, run_dir, tags, run_name=run_dir.name
+        resolve_uri(str(t.uri), launch_dir),
+        str(t.experiment),
+        cfg,
+        run_dir,
+        tags,
+        run_name=run_dir.name,
+        parent=parent if isinstance(parent, MlflowTracker) else None,
     )
 
 
@@ -135,7 +141,9 @@ def resolve_uri(uri: str, launch_dir: Path) -> str:
     return uri
 
 
-def build_components(cfg: DictConfig, run_dir: Path, launch_dir: Path) -> Components:
+def build_components(
+    cfg: DictConfig, run_dir: Path, launch_dir: Path, parent_tracker: Any = None
+) -> Components:
     world = build_world(cfg)
     store_root = Path(cfg.store.dir) if cfg.store.dir else run_dir / "participants"
     if not store_root.is_absolute():
@@ -148,5 +156,5 @@ def build_components(cfg: DictConfig, run_dir: Path, launch_dir: Path) -> Compon
         interpreter=build_interpreter(cfg),
         policy=build_policy(cfg),
         store=ParticipantStore(store_root, str(cfg.user.id)),
-        tracker=build_tracker(cfg, run_dir, launch_dir),
+        tracker=build_tracker(cfg, run_dir, launch_dir, parent_tracker),
     )

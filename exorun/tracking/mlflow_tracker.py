@@ -86,6 +86,8 @@ class MlflowTracker:
         run_dir: Path,
         tags: Mapping[str, str],
         run_name: str,
+        parent: MlflowTracker | None = None,
+        artifacts: tuple[str, ...] = ("config.yaml", "interactions.jsonl", "summary.json", "events.jsonl"),
     ):
         self.uri = uri
         self.experiment = experiment
@@ -93,7 +95,10 @@ class MlflowTracker:
         self.tags = dict(tags)
         self.run_name = run_name
         self.params = flatten(OmegaConf.to_container(cfg, resolve=True))  # type: ignore[arg-type]
+        self.parent = parent
+        self.artifacts = artifacts
         self.run_id: str | None = None
+        self.started = threading.Event()
         self.error: BaseException | None = None
         self._pending: list[tuple[str, float, int, int]] = []
         self._queue: queue.Queue[Callable[[], None] | None] = queue.Queue()
@@ -173,6 +178,12 @@ class MlflowTracker:
             return client.get_experiment_by_name(self.experiment).experiment_id
 
     def _start(self, session_id: str, resumed: bool) -> None:
+        try:
+            self._create_or_reopen(session_id, resumed)
+        finally:
+            self.started.set()
+
+    def _create_or_reopen(self, session_id: str, resumed: bool) -> None:
         from mlflow.entities import Param
 
         client = self._client_()
@@ -181,11 +192,12 @@ class MlflowTracker:
             self.run_id = id_file.read_text().strip()
             client.update_run(self.run_id, status="RUNNING")
             return
-        run = client.create_run(
-            self._experiment_id(client),
-            run_name=self.run_name,
-            tags={**self.tags, "session_id": session_id, "git_commit": git_commit(Path.cwd())},
-        )
+        tags = {**self.tags, "session_id": session_id, "git_commit": git_commit(Path.cwd())}
+        if self.parent is not None:
+            self.parent.started.wait(120)
+            if self.parent.run_id:
+                tags["mlflow.parentRunId"] = self.parent.run_id
+        run = client.create_run(self._experiment_id(client), run_name=self.run_name, tags=tags)
         self.run_id = run.info.run_id
         id_file.write_text(self.run_id)
         params = [Param(k, v[:6000]) for k, v in self.params.items()]
@@ -208,8 +220,10 @@ class MlflowTracker:
 
     def _finish(self, status: str) -> None:
         client = self._client_()
-        for name in ("config.yaml", "interactions.jsonl", "summary.json", "events.jsonl"):
+        for name in self.artifacts:
             path = self.run_dir / name
-            if path.exists():
+            if path.is_file():
                 client.log_artifact(self.run_id, str(path))
+            elif path.is_dir():
+                client.log_artifacts(self.run_id, str(path), artifact_path=name)
         client.set_terminated(self.run_id, status=status)

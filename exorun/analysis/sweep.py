@@ -1,0 +1,182 @@
+"""Sweep summaries: one row per configuration (all overrides but the seed), mean and 95 %
+bootstrap CI over its jobs. Runs as a Hydra callback after every multirun, and as
+`exorun-report <sweep dir>`."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+from hydra.experimental.callback import Callback
+from omegaconf import DictConfig
+from rich.console import Console
+from rich.table import Table
+
+METRICS = (
+    ("lap_1", "one_shot_rate", "one-shot L1", 100),
+    ("lap_last", "one_shot_rate", "one-shot Lₙ", 100),
+    ("lap_last", "no_improvement_rate", "no-improve Lₙ", 100),
+    ("lap_1", "mean_terminal_likert", "end Likert L1", 1),
+    ("lap_last", "mean_terminal_likert", "end Likert Lₙ", 1),
+    ("lap_last", "mean_iterations", "iters/ep Lₙ", 1),
+)
+
+
+def _ci(
+    values: Sequence[float], seed: int = 0, resamples: int = 2000
+) -> tuple[float, float | None, float | None]:
+    arr = np.asarray(values, dtype=float)
+    mean = float(arr.mean())
+    if len(arr) < 2:
+        return mean, None, None
+    rng = np.random.default_rng(seed)
+    boots = arr[rng.integers(0, len(arr), (resamples, len(arr)))].mean(axis=1)
+    lo, hi = np.percentile(boots, [2.5, 97.5])
+    return mean, float(lo), float(hi)
+
+
+def collect_jobs(sweep_dir: Path) -> list[dict[str, Any]]:
+    jobs = []
+    for summary_path in sorted(sweep_dir.glob("*/summary.json")):
+        job_dir = summary_path.parent
+        overrides_path = job_dir / ".hydra" / "overrides.yaml"
+        overrides = yaml.safe_load(overrides_path.read_text()) if overrides_path.exists() else []
+        summary = json.loads(summary_path.read_text())
+        if "laps" not in summary:
+            continue  # a study inside a sweep has its own report
+        jobs.append({"dir": job_dir.name, "overrides": overrides, "summary": summary})
+    return jobs
+
+
+def _key(override: str) -> str:
+    return override.split("=")[0].lstrip("+~")
+
+
+def config_key(overrides: Sequence[str], varying: set[str] | None = None) -> str:
+    """The configuration a job belongs to: its overrides without the seed (and, when
+    `varying` is given, only the keys that differ between jobs)."""
+    kept = sorted(o for o in overrides if _key(o) != "seed" and (varying is None or _key(o) in varying))
+    return " ".join(kept) or "(defaults)"
+
+
+def summarize_sweep(sweep_dir: Path) -> dict[str, Any]:
+    jobs = collect_jobs(sweep_dir)
+    values: dict[str, set[str]] = {}
+    for job in jobs:
+        for o in job["overrides"]:
+            values.setdefault(_key(o), set()).add(o)
+    varying = {
+        k
+        for k in values
+        if len(values[k]) > 1 or sum(k in map(_key, j["overrides"]) for j in jobs) < len(jobs)
+    }
+    fixed = sorted(o for k, v in values.items() if k not in varying and k != "seed" for o in v)
+    groups: dict[str, list[dict[str, Any]]] = {}
+    for job in jobs:
+        groups.setdefault(config_key(job["overrides"], varying), []).append(job)
+    rows = []
+    for key, members in groups.items():
+        row: dict[str, Any] = {"config": key, "jobs": len(members), "metrics": {}}
+        for lap_key, metric, label, _ in METRICS:
+            values = []
+            for m in members:
+                laps = m["summary"]["laps"]
+                lap = (
+                    laps[sorted(laps, key=lambda k: int(k.split("_")[1]))[-1]]
+                    if lap_key == "lap_last"
+                    else laps[lap_key]
+                )
+                if lap[metric] is not None:
+                    values.append(lap[metric])
+            row["metrics"][label] = (
+                None if not values else dict(zip(("mean", "lo", "hi"), _ci(values), strict=True))
+            )
+        rows.append(row)
+    out = {"sweep_dir": str(sweep_dir), "jobs": len(jobs), "fixed": fixed, "configurations": rows}
+    (sweep_dir / "sweep_summary.json").write_text(json.dumps(out, indent=2))
+    (sweep_dir / "sweep_summary.md").write_text(render_markdown(out))
+    return out
+
+
+def _fmt(entry: Mapping[str, Any] | None, scale: float) -> str:
+    if entry is None:
+        return "—"
+    pattern = "{:.0f}" if scale == 100 else "{:.2f}"
+    text = pattern.format(entry["mean"] * scale)
+    if entry["lo"] is not None:
+        text += f" ± {pattern.format((entry['hi'] - entry['lo']) / 2 * scale)}"
+    return text
+
+
+def render_markdown(out: Mapping[str, Any]) -> str:
+    labels = [m[2] for m in METRICS]
+    lines = [
+        f"# Sweep summary — {out['jobs']} jobs",
+        "",
+        "Mean ± half-width of the 95 % bootstrap CI over each configuration's jobs (seeds). "
+        "Rates in %. Simulated participants (synthetic).",
+        "",
+        f"Fixed overrides: {' '.join(out['fixed']) or '(none)'}",
+        "",
+        "| configuration | jobs | " + " | ".join(labels) + " |",
+        "|---|---|" + "---|" * len(labels),
+    ]
+    for row in out["configurations"]:
+        cells = [_fmt(row["metrics"][label], scale) for _, _, label, scale in METRICS]
+        lines.append(f"| {row['config']} | {row['jobs']} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def sweep_table(out: Mapping[str, Any]) -> Table:
+    fixed = " ".join(out["fixed"])
+    title = f"sweep: {out['jobs']} jobs · mean ± 95 % CI half-width" + (f" · fixed: {fixed}" if fixed else "")
+    table = Table(title=title, title_justify="left")
+    table.add_column("configuration", overflow="fold")
+    table.add_column("jobs", justify="right")
+    for _, _, label, _ in METRICS:
+        table.add_column(label, justify="right")
+    for row in out["configurations"]:
+        table.add_row(
+            row["config"],
+            str(row["jobs"]),
+            *(_fmt(row["metrics"][label], scale) for _, _, label, scale in METRICS),
+        )
+    return table
+
+
+class SweepCallback(Callback):
+    """Before a multirun: create the MLflow experiment once (parallel jobs on one SQLite file
+    race on schema creation). After it: the sweep summary table."""
+
+    def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
+        tracking = config.get("tracking")
+        if tracking is not None and tracking.get("kind") == "mlflow":
+            from exorun.factory import resolve_uri
+
+            prepare_experiment(resolve_uri(str(tracking.uri), Path.cwd()), str(tracking.experiment))
+
+    def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
+        sweep_dir = Path(config.hydra.sweep.dir)
+        if not sweep_dir.is_absolute():
+            sweep_dir = Path.cwd() / sweep_dir
+        out = summarize_sweep(sweep_dir)
+        if out["jobs"]:
+            console = Console(highlight=False, width=None if Console().is_terminal else 140)
+            console.print(sweep_table(out))
+            console.print(f"sweep summary: {sweep_dir / 'sweep_summary.md'}", soft_wrap=True)
+
+
+def prepare_experiment(uri: str, name: str) -> None:
+    from mlflow import MlflowClient
+
+    client = MlflowClient(tracking_uri=uri)
+    if client.get_experiment_by_name(name) is None:
+        try:
+            client.create_experiment(name)
+        except Exception:
+            if client.get_experiment_by_name(name) is None:
+                raise
