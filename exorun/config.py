@@ -107,9 +107,9 @@ def validate(cfg: DictConfig) -> None:
     # framework
     _int(cfg, "framework.max_iterations", 1, 100)
     _choice(cfg, "framework.learn_from", ("own", "all"))
-    if _get(cfg, "framework.kind") == "values" and not _get(cfg, "framework.loop"):
-        if _get(cfg, "framework.max_iterations") != 1:
-            raise ConfigError("`framework.max_iterations` must be 1 when `framework.loop` is false.")
+    single_shot = _get(cfg, "framework.kind") == "values" and not _get(cfg, "framework.loop")
+    if single_shot and _get(cfg, "framework.max_iterations") != 1:
+        raise ConfigError("`framework.max_iterations` must be 1 when `framework.loop` is false.")
     if _get(cfg, "model.kind") == "noisy_rules":
         for key in ("freeze_rate", "ignore_imu_rate", "flip_rate"):
             _probability(cfg, f"model.{key}")

@@ -66,10 +66,11 @@ def render_report(summary: Mapping[str, Any], meta: Mapping[str, Any], figures: 
     if "f3" in summary["frameworks"] and len(laps) >= 2:
         sim = summary["frameworks"]["f3"]
         for key, label, pattern, scale in ROWS[1:5]:
-            lines.append(
-                f"| {label} | {pattern.format(reported['lap_1'][key] * scale)} | {_cell(sim['lap_1'], key, pattern, scale)} "
-                f"| {pattern.format(reported['lap_2'][key] * scale)} | {_cell(sim[laps[-1]], key, pattern, scale)} |"
-            )
+            thesis_1 = pattern.format(reported["lap_1"][key] * scale)
+            thesis_2 = pattern.format(reported["lap_2"][key] * scale)
+            sim_1 = _cell(sim["lap_1"], key, pattern, scale)
+            sim_2 = _cell(sim[laps[-1]], key, pattern, scale)
+            lines.append(f"| {label} | {thesis_1} | {sim_1} | {thesis_2} | {sim_2} |")
     if "f1" in summary["frameworks"]:
         f1 = summary["frameworks"]["f1"]["all"]
         lines += [

@@ -2,7 +2,9 @@
 task's gradient, a synthetic-frame classifier for stairs and environment.
 
 With `ask_values` (F1/F2) it also proposes absolute values by the step rule in
-`exorun.interpret.values`. What it understands: direct and common indirect phrasings of more/less assistance and
+`exorun.interpret.values`.
+
+What it understands: direct and common indirect phrasings of more/less assistance and
 earlier/later timing (see `_CUES`), explicit "scale"/"delay" words, effort words that
 raise exertion. What it cannot: negations ("not too strong"), comparisons with earlier
 settings, sarcasm, numbers, anything outside the cue list (→ parameters "none"), and

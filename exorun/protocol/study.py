@@ -138,7 +138,8 @@ def run_study(
                 progress.advance(bar)
                 if not show_progress:
                     console.log(
-                        f"session {planned.index + 1}/{len(plan)}: {planned.participant} · {planned.framework} done"
+                        f"session {planned.index + 1}/{len(plan)}: "
+                        f"{planned.participant} · {planned.framework} done"
                     )
     except BaseException:
         parent.finish("FAILED")
