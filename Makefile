@@ -11,6 +11,7 @@ test:
 
 bench:
 	python3 bench/bench_foundation.py
+	python3 bench/bench_studies.py
 
 lint:
 	python3 -m ruff check . && python3 -m ruff format --check exorun

@@ -83,13 +83,6 @@ def main() -> None:
     hydra_main()
 
 
-@hydra.main(version_base="1.3", config_path=config_path(), config_name="config")
-def hydra_main(cfg: DictConfig) -> dict | None:
-    # Only module-level functions here: the joblib launcher pickles this function by value,
-    # and everything it references must pickle (consoles hold locks; functions go by name).
-    return run_job(cfg)
-
-
 def run_job(cfg: DictConfig) -> dict | None:
     """One Hydra job: a session, a resumed session or a study; errors become one paragraph."""
     hc = HydraConfig.get()
@@ -140,6 +133,11 @@ def run_job(cfg: DictConfig) -> dict | None:
     return summary
 
 
+# Decorating a module-level function by call (not with @) keeps `exorun.cli.run_job`
+# importable, so the joblib launcher pickles the task function by reference.
+hydra_main = hydra.main(version_base="1.3", config_path=config_path(), config_name="config")(run_job)
+
+
 def _run_study(
     cfg: DictConfig, run_dir: Path, launch_dir: Path, overrides: list[str], multirun: bool
 ) -> dict:
@@ -153,4 +151,8 @@ def _run_study(
 
 
 if __name__ == "__main__":
-    main()
+    # `python -m exorun.cli`: run the imported module's main, not this __main__ copy, so the
+    # joblib launcher pickles `exorun.cli.run_job` by reference.
+    from exorun.cli import main as _main
+
+    _main()

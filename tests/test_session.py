@@ -106,14 +106,8 @@ def test_history_carries_learning_across_sessions(make_cfg, run_session, tmp_pat
     assert rebuilt.bandits["scale"].counts.sum() > 0
     live = build_policy(cfg)
     live.rebuild(history[: len(first.records)])
-    from exorun.interpret.schema import validate_interpretation
-
     for rec in second.records:
-        interp = validate_interpretation(rec["interpretation"])
-        from exorun.frameworks.base import Decision
-        from exorun.types import Params
-
-        live.learn(interp, Decision(Params.from_dict(rec["params_after"])), rec["reward"])
+        live.learn(rec)
     x = rebuilt.encoder.encode(history[-1]["interpretation"])
     for p in ("scale", "delay"):
         np.testing.assert_allclose(live.bandits[p].scores(x), rebuilt.bandits[p].scores(x), atol=1e-9)
