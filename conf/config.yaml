@@ -6,6 +6,7 @@ defaults:
   - framework: f3
   - bandit: linucb
   - model: rules
+  - camera: sim
   - asr: text
   - hardware: sim
   - store: run

@@ -64,10 +64,13 @@ def load_resumed_config(run_dir: Path) -> DictConfig:
 
 def run_session(cfg: DictConfig, run_dir: Path, launch_dir: Path, show_progress: bool) -> dict:
     validate(cfg)
+    parts = build_components(cfg, run_dir, launch_dir)
+    check = getattr(parts.interpreter, "check", None)
+    if check is not None:
+        check()  # a VLM server that is down or lacks the model fails here, before any state
     if not cfg.resume:
         run_dir.mkdir(parents=True, exist_ok=True)
         OmegaConf.save(cfg, run_dir / "config.yaml", resolve=True)
-    parts = build_components(cfg, run_dir, launch_dir)
     spec = session_spec(cfg)
     total = spec.laps * len(spec.tasks)
     with SessionProgress(console, total, enabled=show_progress) as progress:

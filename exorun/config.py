@@ -19,7 +19,8 @@ TRACK_TASKS = tuple(t for t in TASKS if t != "unknown")
 
 KINDS = {
     "framework.kind": ("bandit", "values"),
-    "model.kind": ("rules", "noisy_rules"),
+    "model.kind": ("rules", "noisy_rules", "ollama", "openai_compat"),
+    "camera.kind": ("sim", "file", "directory", "none"),
     "hardware.kind": ("sim",),
     "participant.kind": ("simulated",),
     "asr.kind": ("text",),
@@ -110,6 +111,17 @@ def validate(cfg: DictConfig) -> None:
     single_shot = _get(cfg, "framework.kind") == "values" and not _get(cfg, "framework.loop")
     if single_shot and _get(cfg, "framework.max_iterations") != 1:
         raise ConfigError("`framework.max_iterations` must be 1 when `framework.loop` is false.")
+    if _get(cfg, "model.kind") in ("ollama", "openai_compat"):
+        _num(cfg, "model.timeout_s", 0.0, 600.0, open_lo=True)
+        _int(cfg, "model.retries", 0, 10)
+        _num(cfg, "model.backoff_s", 0.0, 10.0)
+        _num(cfg, "model.backoff_max_s", 0.0, 60.0)
+        _num(cfg, "model.deadline_s", 0.0, 3600.0, open_lo=True)
+        _int(cfg, "model.image_max_side", 32, 4096)
+        _int(cfg, "model.jpeg_quality", 10, 100)
+        _choice(cfg, "model.fallback", ("rules", "no_change"))
+    if _get(cfg, "camera.kind") in ("file", "directory") and OmegaConf.is_missing(cfg.camera, "path"):
+        raise ConfigError("`camera.path` is required for this camera: pass camera.path=/path/to/frames.")
     if _get(cfg, "model.kind") == "noisy_rules":
         for key in ("freeze_rate", "ignore_imu_rate", "flip_rate"):
             _probability(cfg, f"model.{key}")

@@ -3,6 +3,7 @@ a builder here, so a mock and the real part swap by config group, never by deep 
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 from typing import Any
 
@@ -15,11 +16,13 @@ from exorun.frameworks.f3 import F3Policy
 from exorun.frameworks.recommender import ValueProposalPolicy
 from exorun.hardware.sim import SimExo
 from exorun.interpret.base import Interpreter
+from exorun.interpret.clients import OllamaChat, OpenAICompatChat, RetryPolicy
+from exorun.interpret.guarded import VlmInterpreter
 from exorun.interpret.noisy import NoisyRulesInterpreter
 from exorun.interpret.rules import PitchThresholds, RulesInterpreter
 from exorun.participants.simulated import Perception, PhraseBank, SimulatedParticipant, SpeechStyle
 from exorun.participants.world import Body, SimWorld
-from exorun.perception.camera import SimCamera
+from exorun.perception.camera import DirectorySource, FrameSource, ImageFileSource, NoCamera, SimCamera
 from exorun.protocol.session import Components, SessionSpec, TaskSpec
 from exorun.tracking.mlflow_tracker import MlflowTracker, NullTracker
 from exorun.tracking.store import ParticipantStore
@@ -94,20 +97,68 @@ def build_participant(cfg: DictConfig, world: SimWorld) -> SimulatedParticipant:
     )
 
 
-def build_interpreter(cfg: DictConfig) -> Interpreter:
+def build_interpreter(cfg: DictConfig, transport: Any = None) -> Interpreter:
     m = cfg.model
     rules = RulesInterpreter(
         PitchThresholds(float(m.slope_deg), float(m.gentle_deg), float(m.moderate_deg), float(m.steep_deg))
     )
     if m.kind == "rules":
         return rules
-    return NoisyRulesInterpreter(
+    if m.kind == "noisy_rules":
+        return NoisyRulesInterpreter(
+            rules,
+            seed=int(cfg.seed),
+            freeze_rate=float(m.freeze_rate),
+            ignore_imu_rate=float(m.ignore_imu_rate),
+            flip_rate=float(m.flip_rate),
+        )
+    retry = RetryPolicy(int(m.retries), float(m.backoff_s), float(m.backoff_max_s), float(m.deadline_s))
+    common = {
+        "timeout_s": float(m.timeout_s),
+        "retry": retry,
+        "allow_remote": bool(m.allow_remote),
+        "transport": transport,
+    }
+    client: Any
+    if m.kind == "ollama":
+        options = {
+            "temperature": float(m.temperature),
+            "seed": int(m.model_seed),
+            "num_predict": int(m.num_predict),
+        }
+        client = OllamaChat(
+            str(m.base_url), str(m.name), options=options, keep_alive=str(m.keep_alive), **common
+        )
+    else:
+        key = os.environ.get(str(m.api_key_env), "")
+        sampling = {
+            "temperature": float(m.temperature),
+            "seed": int(m.model_seed),
+            "max_tokens": int(m.num_predict),
+        }
+        headers = {"Authorization": f"Bearer {key}"} if key else None
+        client = OpenAICompatChat(str(m.base_url), str(m.name), sampling=sampling, headers=headers, **common)
+    return VlmInterpreter(
+        client,
         rules,
-        seed=int(cfg.seed),
-        freeze_rate=float(m.freeze_rate),
-        ignore_imu_rate=float(m.ignore_imu_rate),
-        flip_rate=float(m.flip_rate),
+        fallback=str(m.fallback),
+        image_max_side=int(m.image_max_side),
+        jpeg_quality=int(m.jpeg_quality),
+        scale_range_pct=(0.0, float(cfg.hardware.scale_max_pct)),
+        delay_range_s=(0.0, float(cfg.hardware.delay_max_s)),
+        warm_up=bool(m.warm_up),
     )
+
+
+def build_camera(cfg: DictConfig, world: SimWorld) -> FrameSource:
+    c = cfg.camera
+    if c.kind == "sim":
+        return SimCamera(world, int(c.size))
+    if c.kind == "file":
+        return ImageFileSource(str(c.path))
+    if c.kind == "directory":
+        return DirectorySource(str(c.path), bool(c.by_task))
+    return NoCamera()
 
 
 def build_tracker(cfg: DictConfig, run_dir: Path, launch_dir: Path, parent: Any = None) -> Any:
@@ -152,7 +203,7 @@ def build_components(
     return Components(
         participant=build_participant(cfg, world),
         device=SimExo(world, float(h.imu_rate_hz), float(h.scale_max_pct), float(h.delay_max_s)),
-        camera=SimCamera(world),
+        camera=build_camera(cfg, world),
         interpreter=build_interpreter(cfg),
         policy=build_policy(cfg),
         store=ParticipantStore(store_root, str(cfg.user.id)),

@@ -65,8 +65,8 @@ class F3Policy:
         the bandit context; values are mapped to the nearest arm of the current grid)."""
         rows: dict[str, tuple[list, list, list]] = {p: ([], [], []) for p in PARAMS}
         for rec in history:
-            if rec.get("likert") is None:
-                continue
+            if rec.get("likert") is None or rec["decision"].get("no_change"):
+                continue  # unrated, or the bandit did not choose (interpreter fallback)
             x = self.encoder.encode(rec["interpretation"])
             after = rec["params_after"]
             value = {"scale": after["scale_pct"], "delay": after["delay_s"]}

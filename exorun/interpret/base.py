@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Protocol
 
 from exorun.interpret.schema import Interpretation
@@ -25,6 +25,8 @@ class InterpreterOutput:
     interpretation: Interpretation
     latency_s: float
     notes: tuple[str, ...] = ()
+    meta: dict[str, Any] = field(default_factory=dict)  # name, prompt version, attempts, fallback, …
+    no_change: bool = False  # the guard's "no change" fallback: the policy must not act
 
 
 class Interpreter(Protocol):

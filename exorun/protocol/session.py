@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from exorun.analysis.metrics import SATISFIED, per_lap_metrics
-from exorun.frameworks.base import Policy, likert_reward
+from exorun.frameworks.base import Decision, Policy, likert_reward
 from exorun.hardware.base import Device
 from exorun.interpret.base import Interpreter, InterpreterInput
 from exorun.perception.camera import FrameSource
@@ -242,7 +242,10 @@ class Session:
                 key=label,
             )
         )
-        decision = p.policy.propose(out.interpretation, c.params, label)
+        if out.no_change:  # the guard's fallback: keep the parameters, tell the operator
+            decision = Decision(c.params, {"no_change": True})
+        else:
+            decision = p.policy.propose(out.interpretation, c.params, label)
         detail = dict(decision.detail)
         if p.policy.asks_values:
             detail["exemplar"] = (
@@ -270,6 +273,7 @@ class Session:
             params_before=c.params.to_dict(),
             params_after=applied.to_dict(),
             decision=detail,
+            interpreter={**(out.meta or {"name": p.interpreter.name}), "notes": list(out.notes)},
             likert=likert,
             reward=reward,
             episode_end=end,
@@ -287,9 +291,12 @@ class Session:
         p.store.append(rec)
         self.records.append(rec)
         p.tracker.log_iteration(rec, step=len(self.records))
-        p.policy.learn(rec)
+        if not out.no_change:
+            p.policy.learn(rec)
         c.params = applied
         self._last_info = {"likert": likert, "end": end}
+        if out.meta.get("fallback") or out.meta.get("unsafe"):
+            self._last_info["notice"] = "; ".join(out.notes)
         return S.ITERATION if end is None else S.TASK_END
 
     def _task_end(self) -> State:
@@ -336,7 +343,7 @@ class Session:
         """Frame + pelvis pitch for the episode; the loop reuses them (thesis §3.6.9)."""
         c, p = self.cursor, self.parts
         label = f"{self._label()}/E"
-        c.frame = p.camera.capture(label)
+        c.frame = p.camera.capture(label, c.task_name)
         window = p.device.read_pelvis_imu(self.spec.imu_capture_s, label)
         c.pitch_rel_deg = mean_pitch_deg(window) - c.baseline_pitch_deg
 

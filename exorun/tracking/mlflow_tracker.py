@@ -121,6 +121,7 @@ class MlflowTracker:
             ("reward", record["reward"]),
             ("scale_pct", after["scale_pct"]),
             ("delay_s", after["delay_s"]),
+            ("interpreter_latency_s", record["latency_s"]["interpreter"]),
         ):
             self._pending.append((key, float(value), ts, step))
 

@@ -72,6 +72,18 @@ RECORD_SCHEMA: dict[str, Any] = {
         "params_before": _PARAMS,
         "params_after": _PARAMS,
         "decision": {"type": "object"},
+        "interpreter": {
+            "type": "object",
+            "required": ["name", "notes"],
+            "properties": {
+                "name": {"type": "string"},
+                "notes": {"type": "array", "items": {"type": "string"}},
+                "prompt_version": {"type": "string"},
+                "attempts": {"type": "integer", "minimum": 0},
+                "fallback": {"enum": [None, "rules", "no_change"]},
+                "unsafe": {"type": "array", "items": {"type": "string"}},
+            },
+        },
         "likert": {"type": "integer", "minimum": 1, "maximum": 7},
         "reward": {"type": "number", "minimum": -1, "maximum": 1},
         "episode_end": {"enum": [None, "satisfied", "iteration_cap", "gave_up", "single_shot"]},
@@ -101,6 +113,7 @@ class Interaction:
     params_before: dict[str, float]
     params_after: dict[str, float]
     decision: dict[str, Any]
+    interpreter: dict[str, Any]
     likert: int
     reward: float
     episode_end: str | None
