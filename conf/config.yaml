@@ -9,6 +9,7 @@ defaults:
   - camera: sim
   - asr: text
   - hardware: sim
+  - motor: ak80_9_v2_0
   - store: run
   - tracking: mlflow
   - _self_
@@ -27,6 +28,8 @@ session:
   initial_scale_pct: 15.0
   initial_delay_s: 0.15
   imu_capture_s: 2.0
+  task_walk_s: 2.0        # walking on a task before the participant decides to start an episode
+  trial_walk_s: 3.0       # walking with new parameters before rating them
   calibration_s: 10.0
   recalibrate: false
 

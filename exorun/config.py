@@ -21,7 +21,7 @@ KINDS = {
     "framework.kind": ("bandit", "values"),
     "model.kind": ("rules", "noisy_rules", "ollama", "openai_compat"),
     "camera.kind": ("sim", "file", "directory", "none"),
-    "hardware.kind": ("sim",),
+    "hardware.kind": ("sim", "mock", "exo"),
     "participant.kind": ("simulated",),
     "asr.kind": ("text",),
     "tracking.kind": ("mlflow", "none"),
@@ -142,6 +142,15 @@ def validate(cfg: DictConfig) -> None:
     _num(cfg, "hardware.scale_max_pct", 0.0, SCALE_LIMIT_PCT, open_lo=True)
     _num(cfg, "hardware.delay_max_s", 0.0, DELAY_LIMIT_S, open_lo=True)
     _num(cfg, "hardware.imu_rate_hz", 1.0, 2000.0)
+    _num(cfg, "session.task_walk_s", 0.0, 600.0)
+    _num(cfg, "session.trial_walk_s", 0.0, 600.0)
+    if _get(cfg, "hardware.kind") in ("mock", "exo"):
+        _num(cfg, "hardware.rate_hz", 10.0, 5000.0)
+        _num(cfg, "hardware.safety.torque_limit_nm", 0.0, 10.0, open_lo=True)
+        _num(cfg, "hardware.safety.watchdog_s", 0.0, 1.0, open_lo=True)
+        _num(cfg, "hardware.safety.fade_s", 0.0, 2.0)
+        _num(cfg, "hardware.safety.ramp_s", 0.0, 10.0)
+        _num(cfg, "hardware.controller.lowpass_hz", 0.1, 100.0)
     # participant
     if _get(cfg, "participant.kind") == "simulated":
         _validate_simulated_user(cfg, [t.name for t in tasks])

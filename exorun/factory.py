@@ -40,6 +40,8 @@ def session_spec(cfg: DictConfig) -> SessionSpec:
         initial=Params(float(s.initial_scale_pct), float(s.initial_delay_s)),
         imu_capture_s=float(s.imu_capture_s),
         calibration_s=float(s.calibration_s),
+        task_walk_s=float(s.task_walk_s),
+        trial_walk_s=float(s.trial_walk_s),
         recalibrate=bool(s.recalibrate),
         sigkill_after_records=cfg.debug.sigkill_after_records,
         learn_from_all_frameworks=str(cfg.framework.learn_from) == "all",
@@ -150,6 +152,16 @@ def build_interpreter(cfg: DictConfig, transport: Any = None) -> Interpreter:
     )
 
 
+def build_device(cfg: DictConfig, world: SimWorld, run_dir: Path) -> Any:
+    h = cfg.hardware
+    if h.kind == "sim":
+        return SimExo(world, float(h.imu_rate_hz), float(h.scale_max_pct), float(h.delay_max_s))
+    from exorun.hardware.build import build_exo  # torch and python-can load only when needed
+
+    run_dir.mkdir(parents=True, exist_ok=True)
+    return build_exo(cfg, world, run_dir)
+
+
 def build_camera(cfg: DictConfig, world: SimWorld) -> FrameSource:
     c = cfg.camera
     if c.kind == "sim":
@@ -199,10 +211,9 @@ def build_components(
     store_root = Path(cfg.store.dir) if cfg.store.dir else run_dir / "participants"
     if not store_root.is_absolute():
         store_root = launch_dir / store_root
-    h = cfg.hardware
     return Components(
         participant=build_participant(cfg, world),
-        device=SimExo(world, float(h.imu_rate_hz), float(h.scale_max_pct), float(h.delay_max_s)),
+        device=build_device(cfg, world, run_dir),
         camera=build_camera(cfg, world),
         interpreter=build_interpreter(cfg),
         policy=build_policy(cfg),

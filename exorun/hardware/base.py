@@ -18,4 +18,10 @@ class Device(Protocol):
 
     def read_pelvis_imu(self, duration_s: float, label: str) -> ImuWindow: ...
 
+    def walk(self, duration_s: float, label: str) -> None:
+        """The participant walks with the current parameters (the control loop runs)."""
+
+    def stats(self) -> dict[str, Any]:
+        """Control-loop statistics for the session summary (empty without a loop)."""
+
     def state(self) -> dict[str, Any]: ...

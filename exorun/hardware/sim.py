@@ -41,6 +41,12 @@ class SimExo:
         self.params = clamp_params(params, self.scale_max_pct, self.delay_max_s)
         return self.params
 
+    def walk(self, duration_s: float, label: str) -> None:
+        """Decision-level: walking takes no simulated work here."""
+
+    def stats(self) -> dict[str, Any]:
+        return {}
+
     def read_pelvis_imu(self, duration_s: float, label: str) -> ImuWindow:
         return self.world.pelvis_imu(duration_s, self.imu_rate_hz, label)
 

@@ -49,6 +49,8 @@ class SessionSpec:
     initial: Params
     imu_capture_s: float = 2.0
     calibration_s: float = 10.0
+    task_walk_s: float = 2.0
+    trial_walk_s: float = 3.0
     recalibrate: bool = False
     # Fault injection for the kill-and-resume test: SIGKILL ourselves after writing this
     # many records to the run file but before the participant history (the worst moment).
@@ -212,6 +214,7 @@ class Session:
             c.resume_in_episode = False
             self._capture_context()
             return S.ITERATION
+        self.parts.device.walk(self.spec.task_walk_s, self._label())
         if self.parts.participant.wants_episode(c.params, self._label()):
             return S.EPISODE_START
         return S.TASK_END
@@ -253,6 +256,7 @@ class Session:
             )
         t_policy = time.perf_counter()
         applied = p.device.apply(decision.params)
+        p.device.walk(self.spec.trial_walk_s, label)  # the participant tries the new setting
         likert = int(p.participant.rate(applied, label))
         reward = likert_reward(likert)
         end = self._episode_end(likert)
@@ -408,6 +412,7 @@ class Session:
             "interactions": len(self.records),
             "baseline_pitch_deg": self.cursor.baseline_pitch_deg,
             "laps": per_lap_metrics(self.records, self.spec.laps),
+            "device": self.parts.device.stats(),
         }
 
     def _load_or_make_session_id(self, meta_path: Path) -> str:

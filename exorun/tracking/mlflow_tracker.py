@@ -87,7 +87,15 @@ class MlflowTracker:
         tags: Mapping[str, str],
         run_name: str,
         parent: MlflowTracker | None = None,
-        artifacts: tuple[str, ...] = ("config.yaml", "interactions.jsonl", "summary.json", "events.jsonl"),
+        artifacts: tuple[str, ...] = (
+            "config.yaml",
+            "interactions.jsonl",
+            "summary.json",
+            "events.jsonl",
+            "can.blf",
+            "can.asc",
+            "can.log",
+        ),
     ):
         self.uri = uri
         self.experiment = experiment

@@ -1,0 +1,1 @@
+"""exorun.control: TCN biotorque estimator, assistance law, safety, control loop."""

@@ -1,0 +1,64 @@
+"""The assistance law (pure pieces): torque = clip(scale × τ_bio(t − delay), ±limit) per side,
+the delay from a history buffer, parameter changes ramped smoothly."""
+
+from __future__ import annotations
+
+import numpy as np
+
+TORQUE_LIMIT_NM = 10.0  # thesis §3.5: assistance capped at 10 N·m
+
+
+def assist_torque(
+    tau_bio_delayed_nm: np.ndarray, scale_pct: float, limit_nm: float = TORQUE_LIMIT_NM
+) -> np.ndarray:
+    """Assistance for each side from the delayed biological moment; never beyond ±limit."""
+    limit = min(abs(limit_nm), TORQUE_LIMIT_NM)
+    scale = min(30.0, max(0.0, scale_pct)) / 100.0
+    out = np.clip(scale * np.nan_to_num(tau_bio_delayed_nm, nan=0.0, posinf=0.0, neginf=0.0), -limit, limit)
+    return out
+
+
+class DelayLine:
+    """τ_bio history per side; `read(delay_s)` returns the sample delay_s ago (linear interp)."""
+
+    def __init__(self, max_delay_s: float, rate_hz: float, channels: int = 2):
+        self.rate_hz = rate_hz
+        self.n = int(np.ceil(max_delay_s * rate_hz)) + 2
+        self.buf = np.zeros((self.n, channels))
+        self.pos = -1
+
+    def push(self, x: np.ndarray) -> None:
+        self.pos = (self.pos + 1) % self.n
+        self.buf[self.pos] = x
+
+    def read(self, delay_s: float) -> np.ndarray:
+        lag = min(max(0.0, delay_s) * self.rate_hz, self.n - 2)
+        i = int(lag)
+        frac = lag - i
+        a = self.buf[(self.pos - i) % self.n]
+        b = self.buf[(self.pos - i - 1) % self.n]
+        return (1 - frac) * a + frac * b
+
+
+class ParamRamp:
+    """Moves (scale, delay) linearly from the old to a new target over `ramp_s`."""
+
+    def __init__(self, scale_pct: float, delay_s: float, ramp_s: float):
+        self.ramp_s = max(0.0, ramp_s)
+        self.start = np.array([scale_pct, delay_s], dtype=float)
+        self.target = self.start.copy()
+        self.t0 = 0.0
+
+    def set_target(self, scale_pct: float, delay_s: float, now_s: float) -> None:
+        self.start = self.value(now_s)
+        self.target = np.array([scale_pct, delay_s], dtype=float)
+        self.t0 = now_s
+
+    def value(self, now_s: float) -> np.ndarray:
+        if self.ramp_s == 0:
+            return self.target.copy()
+        a = min(1.0, max(0.0, (now_s - self.t0) / self.ramp_s))
+        return self.start + a * (self.target - self.start)
+
+    def settled(self, now_s: float) -> bool:
+        return now_s - self.t0 >= self.ramp_s

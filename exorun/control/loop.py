@@ -1,0 +1,194 @@
+"""The control loop: per tick read the IMU and both motors, estimate the hip moment
+(streaming TCN, both sides as one batch, left mirrored), low-pass it, delay it, scale and
+clip it, and command both motors. Any fault, a silent motor or IMU past the watchdog,
+a stop, SIGINT or an exception fades torque to zero and disables the motors.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from exorun.control.assistance import DelayLine, ParamRamp, assist_torque
+from exorun.control.tcn import LowPass, StreamingTCN
+from exorun.errors import DeviceFault
+from exorun.hardware.gait import MIRROR_SIGNS
+from exorun.hardware.motor import MotorPair, MotorTimeout
+
+
+@dataclass
+class LoopStats:
+    """Deadline and jitter statistics of a session's control loop."""
+
+    period_s: float
+    ticks: int = 0
+    missed: int = 0
+    compute_s: list[float] = field(default_factory=list)
+    jitter_s: list[float] = field(default_factory=list)
+    max_torque_nm: float = 0.0
+    faults: list[str] = field(default_factory=list)
+
+    def summary(self) -> dict[str, float | int | list[str]]:
+        c = np.asarray(self.compute_s[-100_000:]) if self.compute_s else np.zeros(1)
+        j = np.asarray(self.jitter_s[-100_000:]) if self.jitter_s else np.zeros(1)
+        return {
+            "rate_hz": 1.0 / self.period_s,
+            "ticks": self.ticks,
+            "missed_deadlines": self.missed,
+            "missed_rate": self.missed / max(1, self.ticks),
+            "compute_median_us": float(np.median(c) * 1e6),
+            "compute_p99_us": float(np.percentile(c, 99) * 1e6),
+            "jitter_p99_us": float(np.percentile(np.abs(j), 99) * 1e6),
+            "max_abs_torque_nm": self.max_torque_nm,
+            "faults": list(self.faults),
+        }
+
+
+@dataclass(frozen=True)
+class SafetyConfig:
+    torque_limit_nm: float = 10.0
+    watchdog_s: float = 0.05  # no motor reply / IMU sample for this long → zero torque + fault
+    fade_s: float = 0.05  # torque fades to zero over this on any stop
+    ramp_s: float = 1.0  # parameter changes are ramped over this
+
+
+class AssistController:
+    """The per-tick computation, free of I/O: inputs → torques (tested directly)."""
+
+    def __init__(
+        self,
+        tcn: StreamingTCN,
+        rate_hz: float,
+        safety: SafetyConfig,
+        lowpass_hz: float = 6.0,
+        scale_pct: float = 0.0,
+        delay_s: float = 0.0,
+    ):
+        self.tcn = tcn
+        self.rate_hz = rate_hz
+        self.safety = safety
+        self.lowpass = LowPass(lowpass_hz, rate_hz, 2)
+        self.delay = DelayLine(0.3, rate_hz, 2)
+        self.ramp = ParamRamp(scale_pct, delay_s, safety.ramp_s)
+        self._x = np.zeros((2, tcn.mean.shape[0]))
+        self.tau_bio = np.zeros(2)
+
+    def step(self, inputs_right: np.ndarray, inputs_left: np.ndarray, now_s: float) -> np.ndarray:
+        """(right, left) assistance torques for this tick, N·m."""
+        self._x[0] = inputs_right
+        self._x[1] = inputs_left * MIRROR_SIGNS  # the left leg as a mirrored right leg
+        tau = self.lowpass.step(self.tcn.step(self._x))
+        self.tau_bio = tau
+        self.delay.push(tau)
+        scale_pct, delay_s = self.ramp.value(now_s)
+        return assist_torque(self.delay.read(delay_s), scale_pct, self.safety.torque_limit_nm)
+
+
+class ControlLoop:
+    """Runs ticks against a motor pair; `clock` and `sleep` are injected (real or simulated)."""
+
+    def __init__(
+        self,
+        controller: AssistController,
+        motors: MotorPair,
+        read_inputs: Callable[[float], tuple],
+        rate_hz: float,
+        clock: Callable[[], float] = time.perf_counter,
+        sleep: Callable[[float], None] | None = time.sleep,
+        before_collect: Callable[[float], None] | None = None,
+    ):
+        self.c = controller
+        self.motors = motors
+        self.read_inputs = read_inputs  # now → (inputs_right, inputs_left, imu_time_s, pelvis_acc)
+        self.period_s = 1.0 / rate_hz
+        self.clock = clock
+        self.sleep = sleep
+        self.before_collect = before_collect  # the simulated world advances here
+        self.stats = LoopStats(self.period_s)
+        self.torque = np.zeros(2)
+        self.faulted: str | None = None
+        self.last_reply_s = 0.0
+        self.last_imu_s = 0.0
+        self.pelvis_acc: list[np.ndarray] = []
+
+    def tick(self, now_s: float) -> None:
+        t0 = time.perf_counter()
+        if self.faulted:
+            self._command(np.zeros(2), now_s)
+            return
+        right, left, imu_t, pelvis = self.read_inputs(now_s)
+        if imu_t is not None:
+            self.last_imu_s = imu_t
+            self.pelvis_acc.append(pelvis)
+        torque = self.c.step(right, left, now_s) if imu_t is not None else np.zeros(2)
+        if now_s - self.last_imu_s > self.c.safety.watchdog_s:
+            self.fault(f"IMU silent for {(now_s - self.last_imu_s) * 1e3:.0f} ms", now_s)
+            torque = np.zeros(2)
+        self._command(torque, now_s)
+        self.stats.compute_s.append(time.perf_counter() - t0)
+
+    def _command(self, torque: np.ndarray, now_s: float) -> None:
+        self.torque = torque
+        self.stats.max_torque_nm = max(self.stats.max_torque_nm, float(np.max(np.abs(torque))))
+        self.motors.send_torques({"right": float(torque[0]), "left": float(torque[1])})
+        if self.before_collect:
+            self.before_collect(now_s)
+        try:
+            self.motors.collect()
+            self.last_reply_s = now_s
+        except MotorTimeout as exc:
+            if now_s - self.last_reply_s > self.c.safety.watchdog_s:
+                self.fault(str(exc), now_s)
+        except DeviceFault as exc:
+            self.fault(str(exc), now_s)
+
+    def fault(self, reason: str, now_s: float) -> None:
+        if self.faulted is None:
+            self.faulted = reason
+            self.stats.faults.append(f"t={now_s:.3f}s {reason}")
+            self.torque = np.zeros(2)
+
+    def run_for(self, duration_s: float, start_s: float, realtime: bool) -> float:
+        """Ticks for `duration_s`; real time paces on the clock, simulated time just counts."""
+        n = max(1, round(duration_s / self.period_s))
+        now = start_s
+        for i in range(n):
+            scheduled = start_s + i * self.period_s
+            if realtime:
+                now = self.clock()
+                if now < scheduled and self.sleep is not None:
+                    _sleep_until(scheduled, self.clock, self.sleep)
+                    now = self.clock()
+                self.stats.jitter_s.append(now - scheduled)
+                if now - scheduled > self.period_s:
+                    self.stats.missed += 1
+            else:
+                now = scheduled
+            self.tick(now)
+            self.stats.ticks += 1
+            if not realtime and self.stats.compute_s[-1] > self.period_s:
+                self.stats.missed += 1
+        return start_s + n * self.period_s
+
+    def fade_out(self, now_s: float) -> float:
+        """Ramp the last torque to zero over fade_s, then send zero; returns the new time."""
+        steps = max(1, round(self.c.safety.fade_s / self.period_s))
+        start = self.torque.copy()
+        for i in range(1, steps + 1):
+            now_s += self.period_s
+            try:
+                self._command(start * (1 - i / steps), now_s)
+            except Exception:
+                break
+        self.torque = np.zeros(2)
+        return now_s
+
+
+def _sleep_until(deadline: float, clock: Callable[[], float], sleep: Callable[[float], None]) -> None:
+    """Sleep most of the way, spin the last 200 µs (OS sleep granularity is coarser)."""
+    while (remaining := deadline - clock()) > 0:
+        if remaining > 2e-4:
+            sleep(remaining - 2e-4)

@@ -1,0 +1,119 @@
+"""Build `hardware=mock` and `hardware=exo` devices from config."""
+
+from __future__ import annotations
+
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import can
+from omegaconf import DictConfig
+
+from exorun.control.loop import AssistController, SafetyConfig
+from exorun.control.tcn import StreamingTCN, load_tcn
+from exorun.errors import ConfigError, DeviceFault
+from exorun.hardware.exo import ExoDevice, socketcan_is_up, virtual_channel
+from exorun.hardware.imu import GaitImuReader, ImuReader
+from exorun.hardware.mit_codec import MotorRanges
+from exorun.hardware.motor import MotorPair, MotorSpec
+from exorun.hardware.sim_motor import SimulatedAK80
+from exorun.participants.world import SimWorld
+
+DEMO_WEIGHTS = "tcn_synthetic_demo.pt"
+
+
+def motor_ranges(m: DictConfig) -> MotorRanges:
+    return MotorRanges(
+        *m.p_range_rad,
+        *m.v_range_rad_s,
+        *m.kp_range,
+        *m.kd_range,
+        *m.t_range_nm,
+        temperature_offset_c=int(m.temperature_offset_c),
+    )
+
+
+def weights_path(weights: str | None) -> Path:
+    if weights:
+        path = Path(weights)
+        if not path.is_file():
+            raise ConfigError(f"`hardware.controller.weights` = {weights} does not exist.")
+        return path
+    return Path(str(resources.files("exorun.control").joinpath("weights", DEMO_WEIGHTS)))
+
+
+def build_exo(cfg: DictConfig, world: SimWorld | None, run_dir: Path) -> ExoDevice:
+    h = cfg.hardware
+    ranges = motor_ranges(cfg.motor)
+    specs = [MotorSpec(int(m.id), str(m.side), float(m.sign)) for m in h.motors]
+    model, _meta = load_tcn(weights_path(h.controller.weights))
+    rate = float(h.rate_hz)
+    controller = AssistController(
+        StreamingTCN(model, batch=2),
+        rate,
+        SafetyConfig(
+            float(h.safety.torque_limit_nm),
+            float(h.safety.watchdog_s),
+            float(h.safety.fade_s),
+            float(h.safety.ramp_s),
+        ),
+        lowpass_hz=float(h.controller.lowpass_hz),
+    )
+    sim_motors: list[SimulatedAK80] = []
+    extra: list[can.BusABC] = []
+    imu: ImuReader
+    if h.kind == "mock":
+        assert world is not None
+        channel = str(h.can.channel or virtual_channel())
+        bus = can.Bus(interface="virtual", channel=channel)
+        for spec in specs:
+            motor_bus = can.Bus(interface="virtual", channel=channel)
+            extra.append(motor_bus)
+            sim_motors.append(SimulatedAK80(motor_bus, spec.motor_id, ranges))
+        imu = GaitImuReader(world, rate, float(h.mass_kg))
+    else:
+        channel = str(h.can.channel)
+        if not socketcan_is_up(channel):
+            raise DeviceFault(
+                f"CAN interface {channel} is down or missing. Bring it up with "
+                f"`sudo ip link set {channel} up type can bitrate {int(h.can.bitrate)}` and check the wiring; "
+                "exorun will not start the exoskeleton without it."
+            )
+        imu = _lab_imu(h)
+        bus = can.Bus(interface=str(h.can.interface), channel=channel, bitrate=int(h.can.bitrate))
+    log = None
+    if h.can.log:
+        log = can.Logger(str(run_dir / str(h.can.log)))
+    motors = MotorPair(
+        bus,
+        specs,
+        ranges,
+        float(h.can.reply_timeout_s),
+        float(cfg.motor.max_temperature_c),
+        listeners=[log] if log else [],
+    )
+    return ExoDevice(
+        motors,
+        controller,
+        imu,
+        rate,
+        float(h.scale_max_pct),
+        float(h.delay_max_s),
+        realtime=bool(h.realtime),
+        sim_motors=sim_motors,
+        can_log=log,
+        extra_buses=extra,
+        kind=str(h.kind),
+    )
+
+
+def _lab_imu(h: DictConfig) -> Any:
+    target = h.get("imu", {}).get("_target_")
+    if not target:
+        raise ConfigError(
+            "`hardware.imu._target_` is not set: exorun ships no driver for the exoskeleton's IMU/encoder board. "
+            "Implement exorun.hardware.imu.ImuReader for it and pass hardware.imu._target_=your.module.Reader."
+        )
+    from hydra.utils import instantiate
+
+    return instantiate(h.imu)

@@ -1,0 +1,165 @@
+"""The exoskeleton device: two AK80-9 motors on CAN, the TCN biotorque controller, the
+assistance law and its safety, driven by a control loop.
+
+`hardware=mock` runs all of it — codec, virtual CAN bus, simulated motors, controller — in
+accelerated simulated time; `hardware=exo` runs it on socketcan in real time. Either way
+the device is a context manager that always leaves zero torque and disabled motors behind.
+"""
+
+from __future__ import annotations
+
+import uuid
+from pathlib import Path
+from typing import Any
+
+import can
+import numpy as np
+
+from exorun.control.loop import AssistController, ControlLoop
+from exorun.errors import DeviceFault
+from exorun.hardware.imu import ImuReader
+from exorun.hardware.motor import MotorPair
+from exorun.hardware.sim import clamp_params
+from exorun.hardware.sim_motor import SimulatedAK80
+from exorun.types import ImuWindow, Params
+
+
+class ExoDevice:
+    def __init__(
+        self,
+        motors: MotorPair,
+        controller: AssistController,
+        imu: ImuReader,
+        rate_hz: float,
+        scale_max_pct: float,
+        delay_max_s: float,
+        realtime: bool,
+        sim_motors: list[SimulatedAK80] | None = None,
+        can_log: can.Listener | None = None,
+        extra_buses: list[can.BusABC] | None = None,
+        kind: str = "mock",
+    ):
+        self.motors = motors
+        self.controller = controller
+        self.imu = imu
+        self.rate_hz = rate_hz
+        self.scale_max_pct = scale_max_pct
+        self.delay_max_s = delay_max_s
+        self.realtime = realtime
+        self.sim_motors = sim_motors or []
+        self.can_log = can_log
+        self.extra_buses = extra_buses or []
+        self.kind = kind
+        self.now_s = 0.0
+        self.params = Params(0.0, 0.0)
+        self.enabled = False
+        self.loop = ControlLoop(
+            controller,
+            motors,
+            imu.read,
+            rate_hz,
+            before_collect=self._advance_world if self.sim_motors else None,
+        )
+        motors.clock = lambda: self.now_s if not realtime else self.loop.clock()
+
+    # -- lifecycle ------------------------------------------------------------------------
+    def __enter__(self) -> ExoDevice:
+        try:
+            self.motors.enable()
+            if self.sim_motors:
+                self._advance_world(self.now_s)
+            self.motors.collect(timeout_s=0.2)  # both motors answer before any torque is sent
+        except BaseException:
+            self.__exit__()
+            raise
+        self.enabled = True
+        if self.realtime:
+            self.now_s = self.loop.clock()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        """Fade to zero, disable, close the CAN log — on every exit, error or not."""
+        try:
+            self.now_s = self.loop.fade_out(self.now_s)
+        finally:
+            try:
+                self.motors.disable()
+                if self.sim_motors:
+                    self._advance_world(self.now_s)
+            finally:
+                self.enabled = False
+                if self.can_log is not None:
+                    self.can_log.stop()
+                for bus in [self.motors.bus, *self.extra_buses]:
+                    bus.shutdown()
+
+    # -- what the session does ----------------------------------------------------------
+    def apply(self, params: Params) -> Params:
+        self._raise_if_faulted()
+        safe = clamp_params(params, self.scale_max_pct, self.delay_max_s)
+        self.controller.ramp.set_target(safe.scale_pct, safe.delay_s, self.now_s)
+        self.params = safe
+        return safe
+
+    def walk(self, duration_s: float, label: str) -> None:
+        self._run(duration_s)
+
+    def read_pelvis_imu(self, duration_s: float, label: str) -> ImuWindow:
+        start = len(self.loop.pelvis_acc)
+        self._run(duration_s)
+        samples = self.loop.pelvis_acc[start:]
+        del self.loop.pelvis_acc[:]  # keep memory flat over long sessions
+        if not samples:
+            raise DeviceFault("the pelvis IMU delivered no samples; torque zeroed")
+        return ImuWindow(np.asarray(samples), self.rate_hz)
+
+    def state(self) -> dict[str, Any]:
+        return {
+            "kind": self.kind,
+            "enabled": self.enabled,
+            "t_s": round(self.now_s, 3),
+            **self.params.to_dict(),
+            "fault": self.loop.faulted,
+        }
+
+    def stats(self) -> dict[str, Any]:
+        return self.loop.stats.summary()
+
+    # -- internals ------------------------------------------------------------------------
+    def _run(self, duration_s: float) -> None:
+        self._raise_if_faulted()
+        start = self.loop.clock() if self.realtime else self.now_s
+        self.now_s = self.loop.run_for(duration_s, start, self.realtime)
+        self._raise_if_faulted()
+
+    def _raise_if_faulted(self) -> None:
+        if self.loop.faulted:
+            raise DeviceFault(
+                f"device fault: {self.loop.faulted}; torque faded to zero, motors will be disabled"
+            )
+
+    def _advance_world(self, now_s: float) -> None:
+        """Simulated physics between a command and its reply: the motors read the bus, answer,
+        and move with the wearer's hip."""
+        angle, velocity = self.imu.hip()
+        dt = 1.0 / self.rate_hz
+        for m, spec in zip(self.sim_motors, self.motors.motors, strict=True):
+            i = 0 if spec.side == "right" else 1
+            m.poll(now_s)
+            m.step(dt, now_s, spec.sign * angle[i], spec.sign * velocity[i])
+
+
+def virtual_channel(prefix: str = "exorun") -> str:
+    """A private virtual CAN channel per device, so parallel sessions never share a bus."""
+    return f"{prefix}-{uuid.uuid4().hex[:12]}"
+
+
+def socketcan_is_up(channel: str) -> bool:
+    state = Path(f"/sys/class/net/{channel}/operstate")
+    flags = Path(f"/sys/class/net/{channel}/flags")
+    if not state.exists():
+        return False
+    if state.read_text().strip() in ("up", "unknown"):
+        return True
+    # CAN interfaces report "unknown" or "up"; the IFF_UP bit is the real test.
+    return flags.exists() and int(flags.read_text().strip(), 16) & 0x1 == 1
