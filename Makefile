@@ -12,6 +12,8 @@ test:
 bench:
 	python3 bench/bench_foundation.py
 	python3 bench/bench_studies.py
+	python3 bench/bench_vlm.py
+	python3 bench/bench_hardware.py
 
 lint:
 	python3 -m ruff check . && python3 -m ruff format --check exorun

@@ -84,9 +84,7 @@ def session_wall(args: list[str], repeats: int) -> list[float]:
         subprocess.run([*exe, *uri, "track.laps=1"], cwd=tmp, env=env, capture_output=True, check=True)
         for _ in range(repeats):  # database already created above: measure steady state
             t0 = time.perf_counter()
-            subprocess.run(
-                [*exe, *uri, "ui.progress=false", *args], cwd=tmp, env=env, capture_output=True, check=True
-            )
+            subprocess.run([*exe, *uri, "ui.progress=false", *args], cwd=tmp, env=env, capture_output=True, check=True)
             out.append(time.perf_counter() - t0)
     return out
 
@@ -103,10 +101,7 @@ def main() -> None:
     sel, upd = time_select_update(LinUCB(N_ARMS, N_FEATURES, alpha=ALPHA), X)
     print("\nbandit (7 arms, 16 features), median per decision")
     print(f"  bare numpy Sherman–Morrison select+update : {bare:8.1f} µs   (baseline)")
-    print(
-        f"  exorun LinUCB select+update               : {ours:8.1f} µs   ratio {ours / bare:.2f}× "
-        f"(target ≤ 3×)"
-    )
+    print(f"  exorun LinUCB select+update               : {ours:8.1f} µs   ratio {ours / bare:.2f}× (target ≤ 3×)")
     print(f"    of which select {sel:.1f} µs, update {upd:.1f} µs")
 
     arms = np.random.default_rng(2).integers(0, N_ARMS, len(X))
@@ -116,10 +111,7 @@ def main() -> None:
         t0 = time.perf_counter()
         b.fit(X, arms, rewards)
         fit_times.append(time.perf_counter() - t0)
-    print(
-        f"  batch refit from 2,000 interactions       : {statistics.median(fit_times) * 1e3:8.3f} ms "
-        "(target ≤ 1 ms)"
-    )
+    print(f"  batch refit from 2,000 interactions       : {statistics.median(fit_times) * 1e3:8.3f} ms (target ≤ 1 ms)")
 
     repeats = 5
     on = session_wall([], repeats)
@@ -128,10 +120,7 @@ def main() -> None:
     share = (m_on - m_off) / m_on
     print(f"\ndefault session (p1, F3, 2 laps × 5 tasks, hardware=sim), median of {repeats} processes")
     print(f"  MLflow off (tracking=none)                : {m_off:6.2f} s   (baseline)")
-    print(
-        f"  MLflow on (SQLite, warm database)         : {m_on:6.2f} s   ratio {m_on / m_off:.2f}× "
-        "(target ≤ 10 s)"
-    )
+    print(f"  MLflow on (SQLite, warm database)         : {m_on:6.2f} s   ratio {m_on / m_off:.2f}× (target ≤ 10 s)")
     print(f"  MLflow share of the session wall time     : {share:6.1%}       (target ≤ 25 %)")
 
 

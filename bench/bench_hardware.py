@@ -91,8 +91,7 @@ def loop_bench() -> None:
             print(
                 f"  {label:30s}: {achieved:7.0f} ticks/s  tick compute median {s['compute_median_us']:.0f} µs "
                 f"p99 {s['compute_p99_us']:.0f} µs  missed {s['missed_deadlines']}/{s['ticks']} "
-                f"({s['missed_rate']:.3%})"
-                + (f"  jitter p99 {s['jitter_p99_us']:.0f} µs" if realtime else "")
+                f"({s['missed_rate']:.3%})" + (f"  jitter p99 {s['jitter_p99_us']:.0f} µs" if realtime else "")
             )
 
 

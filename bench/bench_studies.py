@@ -64,14 +64,10 @@ def main() -> None:
         print(f"\nsweep of {n} sessions ({' '.join(SWEEP)} seed=range({args.seeds}))")
         for name, wall in results.items():
             print(
-                f"  {name:30s}: {wall:6.1f} s  {n / wall * 60:6.0f} sessions/min  "
-                f"speed-up vs basic {base / wall:.2f}×"
+                f"  {name:30s}: {wall:6.1f} s  {n / wall * 60:6.0f} sessions/min  speed-up vs basic {base / wall:.2f}×"
             )
         on, off = results["joblib n_jobs=2, MLflow on"], results["joblib n_jobs=2, MLflow off"]
-        print(
-            f"  MLflow share with joblib        : {(on - off) / on:.0%}"
-            "   (target ≥ 60 sessions/min with joblib)"
-        )
+        print(f"  MLflow share with joblib        : {(on - off) / on:.0%}   (target ≥ 60 sessions/min with joblib)")
 
 
 if __name__ == "__main__":

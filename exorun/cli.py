@@ -32,9 +32,7 @@ def config_path() -> str:
     return str(Path(__file__).resolve().parent.parent / "conf")
 
 
-OmegaConf.register_new_resolver(
-    "exorun.run_dir", lambda resume, default: resume if resume else default, replace=True
-)
+OmegaConf.register_new_resolver("exorun.run_dir", lambda resume, default: resume if resume else default, replace=True)
 OmegaConf.register_new_resolver(
     "exorun.run_name",
     lambda study, user, framework: f"study_{study}" if study else f"{user}_{framework}",
@@ -124,13 +122,9 @@ def run_job(cfg: DictConfig) -> dict | None:
             return None
         sys.exit(1)
     except KeyboardInterrupt:
-        err_console.print(
-            f"[bold yellow]exorun: interrupted; torque zeroed.[/] Resume with: exorun resume={run_dir}"
-        )
+        err_console.print(f"[bold yellow]exorun: interrupted; torque zeroed.[/] Resume with: exorun resume={run_dir}")
         sys.exit(130)
-    title = (
-        f"{summary['participant']} · {summary['framework']} · seed {summary['seed']} · simulated participant"
-    )
+    title = f"{summary['participant']} · {summary['framework']} · seed {summary['seed']} · simulated participant"
     console.print(lap_table(summary, title))
     console.print(f"run directory: {run_dir}", soft_wrap=True)
     return summary
@@ -141,9 +135,7 @@ def run_job(cfg: DictConfig) -> dict | None:
 hydra_main = hydra.main(version_base="1.3", config_path=config_path(), config_name="config")(run_job)
 
 
-def _run_study(
-    cfg: DictConfig, run_dir: Path, launch_dir: Path, overrides: list[str], multirun: bool
-) -> dict:
+def _run_study(cfg: DictConfig, run_dir: Path, launch_dir: Path, overrides: list[str], multirun: bool) -> dict:
     from exorun.protocol.study import FIGURES, run_study, study_table
 
     summary = run_study(cfg, run_dir, launch_dir, overrides, console, show_progress=not multirun)

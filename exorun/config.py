@@ -45,9 +45,7 @@ def _int(cfg: DictConfig, key: str, lo: int, hi: int | None = None) -> int:
     return value
 
 
-def _num(
-    cfg: DictConfig, key: str, lo: float | None = None, hi: float | None = None, open_lo: bool = False
-) -> float:
+def _num(cfg: DictConfig, key: str, lo: float | None = None, hi: float | None = None, open_lo: bool = False) -> float:
     value = _get(cfg, key)
     if isinstance(value, bool) or not isinstance(value, int | float):
         raise ConfigError(f"`{key}` must be a number, got {value!r}")
@@ -77,8 +75,7 @@ def _range(cfg: DictConfig, key: str, limit: float, unit: str) -> tuple[float, f
     lo, hi = (float(v) for v in value)
     if not (0.0 <= lo < hi <= limit):
         raise ConfigError(
-            f"`{key}` = [{lo}, {hi}] is outside the safe range: it must satisfy "
-            f"0 <= low < high <= {limit} {unit}."
+            f"`{key}` = [{lo}, {hi}] is outside the safe range: it must satisfy 0 <= low < high <= {limit} {unit}."
         )
     return lo, hi
 

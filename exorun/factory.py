@@ -128,9 +128,7 @@ def build_interpreter(cfg: DictConfig, transport: Any = None) -> Interpreter:
             "seed": int(m.model_seed),
             "num_predict": int(m.num_predict),
         }
-        client = OllamaChat(
-            str(m.base_url), str(m.name), options=options, keep_alive=str(m.keep_alive), **common
-        )
+        client = OllamaChat(str(m.base_url), str(m.name), options=options, keep_alive=str(m.keep_alive), **common)
     else:
         key = os.environ.get(str(m.api_key_env), "")
         sampling = {
@@ -204,9 +202,7 @@ def resolve_uri(uri: str, launch_dir: Path) -> str:
     return uri
 
 
-def build_components(
-    cfg: DictConfig, run_dir: Path, launch_dir: Path, parent_tracker: Any = None
-) -> Components:
+def build_components(cfg: DictConfig, run_dir: Path, launch_dir: Path, parent_tracker: Any = None) -> Components:
     world = build_world(cfg)
     store_root = Path(cfg.store.dir) if cfg.store.dir else run_dir / "participants"
     if not store_root.is_absolute():

@@ -40,9 +40,7 @@ class SessionProgress:
         elif event.dst == "task_end":
             self.progress.advance(self.task_id)
         if event.src == "iteration" and event.info.get("notice"):
-            self.console.log(
-                f"[yellow]operator notice[/] (lap {event.lap} · {event.task}): {event.info['notice']}"
-            )
+            self.console.log(f"[yellow]operator notice[/] (lap {event.lap} · {event.task}): {event.info['notice']}")
         if event.src == "iteration" and event.info.get("end"):
             self.console.log(
                 f"lap {event.lap} · {event.task}: episode {event.episode} ended "

@@ -49,9 +49,7 @@ def exorun_cmd() -> list[str]:
 @pytest.fixture
 def cli(tmp_path):
     def _cli(*args: str, timeout: float = 120, check: bool = True):
-        proc = subprocess.run(
-            [*exorun_cmd(), *args], cwd=tmp_path, capture_output=True, text=True, timeout=timeout
-        )
+        proc = subprocess.run([*exorun_cmd(), *args], cwd=tmp_path, capture_output=True, text=True, timeout=timeout)
         if check and proc.returncode != 0:
             raise AssertionError(f"exorun {args} failed ({proc.returncode}):\n{proc.stdout}\n{proc.stderr}")
         return proc

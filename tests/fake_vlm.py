@@ -65,9 +65,7 @@ class FakeVlm:
         pitch = float(re.search(r"baseline: ([+-][0-9.]+) degrees", user).group(1))
         scale = float(re.search(r"Current value: ([0-9.]+) %", system).group(1))
         delay = float(re.search(r"Current value: ([0-9.]+) s", system).group(1))
-        out = self.rules.interpret(
-            InterpreterInput(transcript, pitch, None, Params(scale, delay), ask_values)
-        )
+        out = self.rules.interpret(InterpreterInput(transcript, pitch, None, Params(scale, delay), ask_values))
         return out.interpretation.to_dict()
 
     def _handler(self):

@@ -18,9 +18,7 @@ CTX = {
 
 
 def interp(parameters="scale", direction="increase", **values):
-    return validate_interpretation(
-        {"parameters_to_change": parameters, "direction": direction, **CTX, **values}
-    )
+    return validate_interpretation({"parameters_to_change": parameters, "direction": direction, **CTX, **values})
 
 
 def test_freeze_detector():
@@ -40,9 +38,7 @@ def test_step_rule_without_exemplar():
     assert propose_values("scale", "increase", "more help", cur, None) == Params(16.0, 0.1)
     assert propose_values("delay", "decrease", "a bit sooner", cur, None) == Params(10.0, 0.07)
     assert propose_values("both", "increase", "a lot", cur, None) == Params(20.0, 0.18)
-    assert propose_values("scale", "increase", "more", Params(28.0, 0.1), None) == Params(
-        30.0, 0.1
-    )  # clamped
+    assert propose_values("scale", "increase", "more", Params(28.0, 0.1), None) == Params(30.0, 0.1)  # clamped
     assert propose_values("none", "none", "feels off", cur, None) == cur
 
 
@@ -85,15 +81,11 @@ def test_f1_and_f2_policies():
 
 
 def test_noisy_rules_injects_at_about_the_configured_rates():
-    noisy = NoisyRulesInterpreter(
-        RulesInterpreter(), seed=1, freeze_rate=0.3, ignore_imu_rate=0.0, flip_rate=0.2
-    )
+    noisy = NoisyRulesInterpreter(RulesInterpreter(), seed=1, freeze_rate=0.3, ignore_imu_rate=0.0, flip_rate=0.2)
     freezes = flips = 0
     n = 600
     for i in range(n):
-        out = noisy.interpret(
-            InterpreterInput("more help", 6.0, None, Params(10, 0.1), ask_values=True, key=f"k{i}")
-        )
+        out = noisy.interpret(InterpreterInput("more help", 6.0, None, Params(10, 0.1), ask_values=True, key=f"k{i}"))
         freezes += is_freeze(out.interpretation, Params(10, 0.1))
         flips += out.interpretation.locomotion_task == "ramp_descent"
     assert 0.24 < freezes / n < 0.36

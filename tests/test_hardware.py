@@ -97,9 +97,7 @@ def rig():
     ch = f"t-{uuid.uuid4().hex}"
     host = can.Bus(interface="virtual", channel=ch)
     sims = [SimulatedAK80(can.Bus(interface="virtual", channel=ch), i, V20) for i in (1, 2)]
-    pair = MotorPair(
-        host, [MotorSpec(1, "left", -1.0), MotorSpec(2, "right", 1.0)], V20, reply_timeout_s=0.01
-    )
+    pair = MotorPair(host, [MotorSpec(1, "left", -1.0), MotorSpec(2, "right", 1.0)], V20, reply_timeout_s=0.01)
     yield pair, sims
     for b in [host, *(s.bus for s in sims)]:
         b.shutdown()
@@ -119,9 +117,7 @@ def test_enable_command_disable_zero(rig):
     assert set(replies) == {1, 2} and all(s.enabled for s in sims)
     pair.send_torques({"left": 2.0, "right": 3.0})
     _exchange(pair, sims, 0.005)
-    assert sims[0].torque_nm == pytest.approx(-2.0, abs=0.01) and sims[1].torque_nm == pytest.approx(
-        3.0, abs=0.01
-    )
+    assert sims[0].torque_nm == pytest.approx(-2.0, abs=0.01) and sims[1].torque_nm == pytest.approx(3.0, abs=0.01)
     pair.set_zero()
     replies = _exchange(pair, sims, 0.01)  # the reply to the zero frame reports the new zero
     assert replies[1].position_rad == pytest.approx(0.0, abs=25 / 65535)
@@ -228,11 +224,7 @@ def demo_model():
 
 
 @settings(max_examples=25, deadline=None)
-@given(
-    changes=st.lists(
-        st.tuples(st.floats(-50, 80), st.floats(-1, 1), st.integers(1, 60)), min_size=1, max_size=8
-    )
-)
+@given(changes=st.lists(st.tuples(st.floats(-50, 80), st.floats(-1, 1), st.integers(1, 60)), min_size=1, max_size=8))
 def test_torque_limit_holds_under_random_parameter_changes(demo_model, changes):
     ctrl = AssistController(StreamingTCN(demo_model), 200.0, SafetyConfig(ramp_s=0.1))
     rng = np.random.default_rng(1)
@@ -304,7 +296,7 @@ def test_fault_zeroes_torque_within_the_watchdog(mock_device):
         dev.sim_motors[0].drop_replies = 10**6
         start = dev.loop.stats.ticks
         zero_tick = None
-        for i in range(100):
+        for _i in range(100):
             dev.loop.tick(dev.now_s)
             dev.loop.stats.ticks += 1
             dev.now_s += 0.005

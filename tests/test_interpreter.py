@@ -72,9 +72,7 @@ def test_environment_from_frame(env):
 
 def test_effort_words_raise_exertion():
     base = RulesInterpreter().interpret(InterpreterInput("more help", 0.0, None, Params(10, 0.1)))
-    tired = RulesInterpreter().interpret(
-        InterpreterInput("I'm exhausted, more help", 0.0, None, Params(10, 0.1))
-    )
+    tired = RulesInterpreter().interpret(InterpreterInput("I'm exhausted, more help", 0.0, None, Params(10, 0.1)))
     assert (base.interpretation.exertion_demand, tired.interpretation.exertion_demand) == ("low", "moderate")
     assert any("no frame" in n for n in base.notes)
 

@@ -123,9 +123,7 @@ def test_isolated_by_default(make_cfg, run_session, tmp_path):
 def test_recalibrate_flag(make_cfg, run_session, tmp_path):
     store = tmp_path / "p"
     run_session(make_cfg(f"store.dir={store}", "track.laps=1"), tmp_path / "a")
-    _, events = run_session(
-        make_cfg(f"store.dir={store}", "track.laps=1", "session.recalibrate=true"), tmp_path / "b"
-    )
+    _, events = run_session(make_cfg(f"store.dir={store}", "track.laps=1", "session.recalibrate=true"), tmp_path / "b")
     assert events[0].dst == "calibrate"
 
 

@@ -48,9 +48,7 @@ def ollama(url, **kw):
 
 
 def request(text="I need more help here", frame=BIG_FRAME, ask_values=False, exemplar=None):
-    return InterpreterInput(
-        text, 6.0, frame, Params(10.0, 0.1), ask_values=ask_values, exemplar=exemplar, key="k"
-    )
+    return InterpreterInput(text, 6.0, frame, Params(10.0, 0.1), ask_values=ask_values, exemplar=exemplar, key="k")
 
 
 def test_ollama_wire_format(fake):
@@ -66,10 +64,7 @@ def test_ollama_wire_format(fake):
             },
         )
     )
-    assert (
-        out.interpretation.parameters_to_change == "scale"
-        and out.interpretation.locomotion_task == "ramp_ascent"
-    )
+    assert out.interpretation.parameters_to_change == "scale" and out.interpretation.locomotion_task == "ramp_ascent"
     (sent,) = fake.requests
     p = sent["payload"]
     assert sent["path"] == "/api/chat" and p["stream"] is False and p["model"] == "qwen2.5vl:7b"
@@ -121,9 +116,7 @@ def test_mock_transport_unit():
         }
         return httpx.Response(200, json={"message": {"role": "assistant", "content": json.dumps(reply)}})
 
-    client = OllamaChat(
-        "http://127.0.0.1:1", "m", timeout_s=1, retry=FAST, transport=httpx.MockTransport(handler)
-    )
+    client = OllamaChat("http://127.0.0.1:1", "m", timeout_s=1, retry=FAST, transport=httpx.MockTransport(handler))
     out = VlmInterpreter(client, RulesInterpreter()).interpret(request(frame=None))
     assert out.interpretation.locomotion_task == "unknown" and "images" not in seen[0]["messages"][1]
 
@@ -213,9 +206,7 @@ def test_session_survives_a_storm_of_faults(fake, make_cfg, run_session, tmp_pat
 
 
 def test_cli_session_against_fake_ollama(fake, cli, tmp_path):
-    proc = cli(
-        "model=ollama", f"model.base_url={fake.url}", "track.laps=1", "tracking=none", "hydra.run.dir=r"
-    )
+    proc = cli("model=ollama", f"model.base_url={fake.url}", "track.laps=1", "tracking=none", "hydra.run.dir=r")
     records = read_jsonl(tmp_path / "r" / "interactions.jsonl")
     assert records and all(r["interpreter"]["name"] == "ollama" for r in records)
     assert all(r["interpreter"]["server_s"]["total_s"] >= 0 for r in records)
@@ -237,9 +228,7 @@ def test_cli_refuses_to_start_without_a_server(cli, tmp_path):
         check=False,
     )
     assert proc.returncode == 2 and "ollama serve" in proc.stderr and "Traceback" not in proc.stderr
-    assert (
-        not (tmp_path / "r" / "interactions.jsonl").exists() and not (tmp_path / "r" / "config.yaml").exists()
-    )
+    assert not (tmp_path / "r" / "interactions.jsonl").exists() and not (tmp_path / "r" / "config.yaml").exists()
 
 
 def test_frame_sources(tmp_path):

@@ -23,9 +23,7 @@ TASK_MARKERS = {
 SYNTHETIC = "simulated participants (synthetic)"
 
 
-def _bars(
-    ax, summary: Mapping[str, Any], frameworks: Sequence[str], laps: int, metric: str, pct: bool
-) -> None:
+def _bars(ax, summary: Mapping[str, Any], frameworks: Sequence[str], laps: int, metric: str, pct: bool) -> None:
     width = 0.8 / max(1, len(frameworks))
     for i, fw in enumerate(frameworks):
         xs, ys, errs = [], [], [[], []]
@@ -81,13 +79,9 @@ def fig_settled(
     colors = {p: plt.cm.tab10(i % 10) for i, p in enumerate(people)}
     fig, ax = plt.subplots(figsize=(7, 5))
     for (person, task), (scale, delay) in settled.items():
-        ax.scatter(
-            scale, delay, s=80, color=colors[person], marker=TASK_MARKERS.get(task, "o"), edgecolor="k"
-        )
+        ax.scatter(scale, delay, s=80, color=colors[person], marker=TASK_MARKERS.get(task, "o"), edgecolor="k")
     for (person, task), (scale, delay) in optimum.items():
-        ax.scatter(
-            scale, delay, s=40, facecolor="none", edgecolor=colors[person], marker=TASK_MARKERS.get(task, "o")
-        )
+        ax.scatter(scale, delay, s=40, facecolor="none", edgecolor=colors[person], marker=TASK_MARKERS.get(task, "o"))
     for person in people:
         ax.scatter([], [], color=colors[person], label=person)
     for task, marker in TASK_MARKERS.items():

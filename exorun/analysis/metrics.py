@@ -63,6 +63,4 @@ def episode_metrics(episodes: Sequence[Episode]) -> dict[str, float | int | None
 
 def per_lap_metrics(records: Iterable[dict[str, Any]], laps: int) -> dict[str, dict[str, Any]]:
     episodes = episodes_from_records(records)
-    return {
-        f"lap_{lap}": episode_metrics([e for e in episodes if e.lap == lap]) for lap in range(1, laps + 1)
-    }
+    return {f"lap_{lap}": episode_metrics([e for e in episodes if e.lap == lap]) for lap in range(1, laps + 1)}

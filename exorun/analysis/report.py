@@ -45,9 +45,7 @@ def render_report(summary: Mapping[str, Any], meta: Mapping[str, Any], figures: 
         "",
         "## Per framework and lap",
         "",
-        "| metric | "
-        + " | ".join(f"{fw.upper()} {lap.replace('_', ' ')}" for fw in fws for lap in laps)
-        + " |",
+        "| metric | " + " | ".join(f"{fw.upper()} {lap.replace('_', ' ')}" for fw in fws for lap in laps) + " |",
         "|---|" + "---|" * (len(fws) * len(laps)),
     ]
     for key, label, pattern, scale in ROWS:

@@ -48,9 +48,7 @@ class EpisodeRow:
         return Episode(self.lap, self.task, self.ratings)
 
 
-def episode_rows(
-    records: Iterable[dict[str, Any]], regret: dict[str, float] | None = None
-) -> list[EpisodeRow]:
+def episode_rows(records: Iterable[dict[str, Any]], regret: dict[str, float] | None = None) -> list[EpisodeRow]:
     grouped: dict[tuple, list[dict[str, Any]]] = {}
     for r in records:
         grouped.setdefault((r["session_id"], r["lap"], r["task_index"], r["episode"]), []).append(r)

@@ -26,9 +26,7 @@ METRICS = (
 )
 
 
-def _ci(
-    values: Sequence[float], seed: int = 0, resamples: int = 2000
-) -> tuple[float, float | None, float | None]:
+def _ci(values: Sequence[float], seed: int = 0, resamples: int = 2000) -> tuple[float, float | None, float | None]:
     arr = np.asarray(values, dtype=float)
     mean = float(arr.mean())
     if len(arr) < 2:
@@ -69,11 +67,7 @@ def summarize_sweep(sweep_dir: Path) -> dict[str, Any]:
     for job in jobs:
         for o in job["overrides"]:
             values.setdefault(_key(o), set()).add(o)
-    varying = {
-        k
-        for k in values
-        if len(values[k]) > 1 or sum(k in map(_key, j["overrides"]) for j in jobs) < len(jobs)
-    }
+    varying = {k for k in values if len(values[k]) > 1 or sum(k in map(_key, j["overrides"]) for j in jobs) < len(jobs)}
     fixed = sorted(o for k, v in values.items() if k not in varying and k != "seed" for o in v)
     groups: dict[str, list[dict[str, Any]]] = {}
     for job in jobs:
@@ -92,9 +86,7 @@ def summarize_sweep(sweep_dir: Path) -> dict[str, Any]:
                 )
                 if lap[metric] is not None:
                     values.append(lap[metric])
-            row["metrics"][label] = (
-                None if not values else dict(zip(("mean", "lo", "hi"), _ci(values), strict=True))
-            )
+            row["metrics"][label] = None if not values else dict(zip(("mean", "lo", "hi"), _ci(values), strict=True))
         rows.append(row)
     out = {"sweep_dir": str(sweep_dir), "jobs": len(jobs), "fixed": fixed, "configurations": rows}
     (sweep_dir / "sweep_summary.json").write_text(json.dumps(out, indent=2))

@@ -8,9 +8,7 @@ import numpy as np
 TORQUE_LIMIT_NM = 10.0  # thesis §3.5: assistance capped at 10 N·m
 
 
-def assist_torque(
-    tau_bio_delayed_nm: np.ndarray, scale_pct: float, limit_nm: float = TORQUE_LIMIT_NM
-) -> np.ndarray:
+def assist_torque(tau_bio_delayed_nm: np.ndarray, scale_pct: float, limit_nm: float = TORQUE_LIMIT_NM) -> np.ndarray:
     """Assistance for each side from the delayed biological moment; never beyond ±limit."""
     limit = min(abs(limit_nm), TORQUE_LIMIT_NM)
     scale = min(30.0, max(0.0, scale_pct)) / 100.0

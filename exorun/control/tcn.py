@@ -62,10 +62,7 @@ class TCN(nn.Module):
         self.cfg = cfg
         chans = [cfg.n_inputs] + [cfg.channels] * cfg.blocks
         self.blocks = nn.ModuleList(
-            [
-                TemporalBlock(chans[i], chans[i + 1], cfg.kernel, 2**i, cfg.convs_per_block)
-                for i in range(cfg.blocks)
-            ]
+            [TemporalBlock(chans[i], chans[i + 1], cfg.kernel, 2**i, cfg.convs_per_block) for i in range(cfg.blocks)]
         )
         self.head = nn.Linear(cfg.channels, 1)
         self.register_buffer("input_mean", torch.zeros(cfg.n_inputs))

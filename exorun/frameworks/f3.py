@@ -53,9 +53,7 @@ class F3Policy:
         self.mask_mode = mask_mode
         self.credit = credit
         self.seed = seed
-        self.bandits = {
-            p: LinUCB(g.n, encoder.n_features, alpha=alpha, ridge=ridge) for p, g in self.grids.items()
-        }
+        self.bandits = {p: LinUCB(g.n, encoder.n_features, alpha=alpha, ridge=ridge) for p, g in self.grids.items()}
 
     def _credited(self, parameters_to_change: str) -> tuple[str, ...]:
         return PARAMS if self.credit == "both" else acted_parameters(parameters_to_change)

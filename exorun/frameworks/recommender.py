@@ -34,9 +34,7 @@ class ValueProposalPolicy:
         self._history: list[dict[str, Any]] = []
 
     def rebuild(self, history: Sequence[dict[str, Any]]) -> None:
-        self._history = [
-            r for r in history if r.get("likert") is not None and not r["decision"].get("no_change")
-        ]
+        self._history = [r for r in history if r.get("likert") is not None and not r["decision"].get("no_change")]
 
     def exemplar(self, task: str) -> dict[str, Any] | None:
         if not self.use_exemplars:

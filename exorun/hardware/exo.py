@@ -134,9 +134,7 @@ class ExoDevice:
 
     def _raise_if_faulted(self) -> None:
         if self.loop.faulted:
-            raise DeviceFault(
-                f"device fault: {self.loop.faulted}; torque faded to zero, motors will be disabled"
-            )
+            raise DeviceFault(f"device fault: {self.loop.faulted}; torque faded to zero, motors will be disabled")
 
     def _advance_world(self, now_s: float) -> None:
         """Simulated physics between a command and its reply: the motors read the bus, answer,

@@ -108,9 +108,7 @@ class GaitGenerator:
                 axis=1,
             )
             thigh_gyro = np.stack([0.1 * np.sin(phi), 0.05 * np.cos(phi), thd], axis=1)
-            x = np.concatenate(
-                [thigh_acc, thigh_gyro, pelvis_acc, pelvis_gyro, th[:, None], thd[:, None]], axis=1
-            )
+            x = np.concatenate([thigh_acc, thigh_gyro, pelvis_acc, pelvis_gyro, th[:, None], thd[:, None]], axis=1)
             x = x + self.noise * self.rng.normal(0, 1, x.shape) * np.array(
                 [0.15] * 3 + [0.02] * 3 + [0.15] * 3 + [0.02] * 3 + [0.002, 0.02]
             )

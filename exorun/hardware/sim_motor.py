@@ -92,23 +92,17 @@ class SimulatedAK80:
             self.error_code,
         )
         self.bus.send(
-            can.Message(
-                arbitration_id=0, data=pack_reply(reply, self.ranges), is_extended_id=False, timestamp=now_s
-            )
+            can.Message(arbitration_id=0, data=pack_reply(reply, self.ranges), is_extended_id=False, timestamp=now_s)
         )
 
-    def step(
-        self, dt_s: float, now_s: float, hip_angle_rad: float = 0.0, hip_velocity_rad_s: float = 0.0
-    ) -> None:
+    def step(self, dt_s: float, now_s: float, hip_angle_rad: float = 0.0, hip_velocity_rad_s: float = 0.0) -> None:
         """Advance the rotor, the firmware's CAN watchdog and the thermal model by dt."""
         if self.enabled and now_s - self.last_frame_s > self.can_timeout_s:
             self.command = Command()  # firmware: no frame for too long → zero command
             self.timed_out = True
         c = self.command
         if self.enabled:
-            tau = c.kp * (c.position_rad - self.position_rad) + c.kd * (
-                c.velocity_rad_s - self.velocity_rad_s
-            )
+            tau = c.kp * (c.position_rad - self.position_rad) + c.kd * (c.velocity_rad_s - self.velocity_rad_s)
             tau += c.torque_nm
             tau = min(self.ranges.t_max, max(self.ranges.t_min, tau))
         else:
@@ -125,9 +119,7 @@ class SimulatedAK80:
         current_a = tau / m.torque_constant_nm_a
         heat_w = current_a**2 * m.winding_ohm
         self.temperature_c += (
-            dt_s
-            * (heat_w - (self.temperature_c - m.ambient_c) / m.thermal_resistance_k_w)
-            / (m.thermal_capacity_j_k)
+            dt_s * (heat_w - (self.temperature_c - m.ambient_c) / m.thermal_resistance_k_w) / (m.thermal_capacity_j_k)
         )
         if not math.isfinite(self.position_rad):
             self.position_rad = self.velocity_rad_s = 0.0

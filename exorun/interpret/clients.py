@@ -78,9 +78,7 @@ class _HttpChat:
         self.base_url = base_url.rstrip("/")
         self.model = model
         self.retry = retry
-        self._http = httpx.Client(
-            base_url=self.base_url, timeout=timeout_s, transport=transport, headers=headers or {}
-        )
+        self._http = httpx.Client(base_url=self.base_url, timeout=timeout_s, transport=transport, headers=headers or {})
 
     def close(self) -> None:
         self._http.close()
@@ -103,8 +101,7 @@ class _HttpChat:
                     last = f"HTTP {response.status_code}: {_short(error or response.text)}"
                 elif response.status_code >= 400:
                     raise InterpreterError(
-                        f"{self.base_url}{path} answered HTTP {response.status_code}: "
-                        f"{_short(error or response.text)}"
+                        f"{self.base_url}{path} answered HTTP {response.status_code}: {_short(error or response.text)}"
                     )
                 elif error:
                     last = f"error in reply: {_short(error)}"
@@ -137,9 +134,7 @@ class OllamaChat(_HttpChat):
                 f"no Ollama server answers at {self.base_url} ({exc}). Start it with `ollama serve` "
                 f"(and `ollama pull {self.model}`), or set model.base_url."
             ) from None
-        names = {m.get("name") for m in body.get("models", [])} | {
-            m.get("model") for m in body.get("models", [])
-        }
+        names = {m.get("name") for m in body.get("models", [])} | {m.get("model") for m in body.get("models", [])}
         wanted = {self.model, f"{self.model}:latest"} if ":" not in self.model else {self.model}
         if not names & wanted:
             raise InterpreterError(
@@ -149,9 +144,7 @@ class OllamaChat(_HttpChat):
 
     def warm_up(self) -> None:
         """Load the model now (Ollama loads on an empty chat), not at the first participant."""
-        self._request(
-            "POST", "/api/chat", {"model": self.model, "messages": [], "keep_alive": self.keep_alive}
-        )
+        self._request("POST", "/api/chat", {"model": self.model, "messages": [], "keep_alive": self.keep_alive})
 
     def chat(self, messages: list[Message], schema: dict[str, Any]) -> ChatReply:
         payload = {
@@ -195,9 +188,7 @@ class OpenAICompatChat(_HttpChat):
             ) from None
         ids = {m.get("id") for m in body.get("data", [])}
         if self.model not in ids:
-            raise InterpreterError(
-                f"model {self.model!r} is not served at {self.base_url} (served: {_names(ids)})."
-            )
+            raise InterpreterError(f"model {self.model!r} is not served at {self.base_url} (served: {_names(ids)}).")
 
     def warm_up(self) -> None:
         """OpenAI-compatible servers load their model at start-up; nothing to do."""
@@ -218,9 +209,7 @@ class OpenAICompatChat(_HttpChat):
         try:
             content = body["choices"][0]["message"]["content"]
         except (KeyError, IndexError, TypeError):
-            raise ServerUnavailable(
-                f"openai_compat reply has no choices: {_short(json.dumps(body))}"
-            ) from None
+            raise ServerUnavailable(f"openai_compat reply has no choices: {_short(json.dumps(body))}") from None
         if not isinstance(content, str):
             raise ServerUnavailable("openai_compat reply content is not text")
         return ChatReply(content, wall, {}, retries)

@@ -112,20 +112,12 @@ class VlmInterpreter:
             "errors": [],
             "server_s": {},
         }
-        image = (
-            None
-            if request.frame is None
-            else jpeg_base64(request.frame, self.image_max_side, self.jpeg_quality)
-        )
+        image = None if request.frame is None else jpeg_base64(request.frame, self.image_max_side, self.jpeg_quality)
         t_img = time.perf_counter()
         meta["image_encode_s"] = round(t_img - t0, 6)
         messages = [
-            Message(
-                "system", system_prompt(request.current, request.ask_values, request.exemplar, *self.ranges)
-            ),
-            Message(
-                "user", user_prompt(request.transcript, request.pelvis_pitch_deg, image is not None), image
-            ),
+            Message("system", system_prompt(request.current, request.ask_values, request.exemplar, *self.ranges)),
+            Message("user", user_prompt(request.transcript, request.pelvis_pitch_deg, image is not None), image),
         ]
         schema = reply_schema(request.ask_values)
         for _ in range(2):  # the first ask and one re-ask carrying the validation errors
@@ -163,6 +155,4 @@ class VlmInterpreter:
         context.update(parameters_to_change="none", direction="none", scale_pct=None, delay_s=None)
         context = {k: v for k, v in context.items() if v is not None}
         notice = "VLM gave no valid reply; parameters left unchanged — ask the participant to repeat"
-        return InterpreterOutput(
-            Interpretation(**context), time.perf_counter() - t0, (notice,), meta, no_change=True
-        )
+        return InterpreterOutput(Interpretation(**context), time.perf_counter() - t0, (notice,), meta, no_change=True)

@@ -141,9 +141,7 @@ class RulesInterpreter:
             "environment": environment,
         }
         if request.ask_values:
-            proposed = propose_values(
-                parameters, direction, request.transcript, request.current, request.exemplar
-            )
+            proposed = propose_values(parameters, direction, request.transcript, request.current, request.exemplar)
             reply["scale_pct"], reply["delay_s"] = proposed.scale_pct, proposed.delay_s
         interpretation = validate_interpretation(reply)
         return InterpreterOutput(interpretation, time.perf_counter() - t0, tuple(notes))

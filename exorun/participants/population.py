@@ -18,9 +18,7 @@ def draw_user(base_user: Mapping[str, Any], index: int, seed: int, population: M
     user["id"] = f"c{index + 1:03d}"
     user["description"] = f"cohort draw {index + 1} around profile {base_user['id']} (synthetic)"
     for pref in user["preferences"].values():
-        pref["scale_pct"] = float(
-            np.clip(pref["scale_pct"] + rng.normal(0, population["scale_sd_pct"]), 0, 30)
-        )
+        pref["scale_pct"] = float(np.clip(pref["scale_pct"] + rng.normal(0, population["scale_sd_pct"]), 0, 30))
         pref["delay_s"] = float(np.clip(pref["delay_s"] + rng.normal(0, population["delay_sd_s"]), 0, 0.3))
     user["body"]["resting_tilt_deg"] = float(
         user["body"]["resting_tilt_deg"] + rng.normal(0, population["tilt_sd_deg"])

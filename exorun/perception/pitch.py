@@ -26,9 +26,7 @@ def calibrate_baseline_deg(window: ImuWindow, min_duration_s: float = 5.0) -> fl
     """Baseline pitch from level-ground walking; refuses windows too short to average gait."""
     duration_s = len(window.acc_mps2) / window.rate_hz
     if duration_s + 1e-9 < min_duration_s:
-        raise ValueError(
-            f"calibration needs at least {min_duration_s:.0f} s of walking, got {duration_s:.1f} s"
-        )
+        raise ValueError(f"calibration needs at least {min_duration_s:.0f} s of walking, got {duration_s:.1f} s")
     baseline = mean_pitch_deg(window)
     if not math.isfinite(baseline):
         raise ValueError("calibration produced a non-finite pitch")

@@ -182,9 +182,7 @@ class Session:
 
     def _calibrate(self) -> State:
         first_level = next((t for t in self.spec.tasks if t.name == "level_ground_walking"), None)
-        self.parts.participant.begin_task(
-            "level_ground_walking", first_level.environment if first_level else "indoor"
-        )
+        self.parts.participant.begin_task("level_ground_walking", first_level.environment if first_level else "indoor")
         window = self.parts.device.read_pelvis_imu(self.spec.calibration_s, "calibration")
         baseline = calibrate_baseline_deg(window)
         self.parts.store.save_calibration(

@@ -73,9 +73,7 @@ def plan_sessions(study: DictConfig, seed: int, cohort: int | None) -> list[Plan
 def session_config(
     base_overrides: Sequence[str], planned: PlannedSession, study_cfg: DictConfig, study_dir: Path
 ) -> DictConfig:
-    cfg = compose(
-        "config", overrides=[*base_overrides, f"user={planned.profile}", f"framework={planned.framework}"]
-    )
+    cfg = compose("config", overrides=[*base_overrides, f"user={planned.profile}", f"framework={planned.framework}"])
     with open_dict(cfg):
         cfg.seed = planned.seed
         cfg.study = None
@@ -126,9 +124,7 @@ def run_study(
             bar = progress.add_task("study", total=len(plan))
             for planned, scfg in zip(plan, configs, strict=True):
                 progress.update(bar, description=f"{planned.participant} · {planned.framework}")
-                run_dir = (
-                    study_dir / "sessions" / f"{planned.index:02d}_{planned.participant}_{planned.framework}"
-                )
+                run_dir = study_dir / "sessions" / f"{planned.index:02d}_{planned.participant}_{planned.framework}"
                 run_dir.mkdir(parents=True, exist_ok=True)
                 OmegaConf.save(scfg, run_dir / "config.yaml", resolve=True)
                 parts = build_components(scfg, run_dir, launch_dir, parent_tracker=parent)
@@ -138,8 +134,7 @@ def run_study(
                 progress.advance(bar)
                 if not show_progress:
                     console.log(
-                        f"session {planned.index + 1}/{len(plan)}: "
-                        f"{planned.participant} · {planned.framework} done"
+                        f"session {planned.index + 1}/{len(plan)}: {planned.participant} · {planned.framework} done"
                     )
     except BaseException:
         parent.finish("FAILED")
@@ -258,9 +253,7 @@ def recompute_study(study_dir: Path) -> dict[str, Any]:
     for i, run_dir in enumerate(sorted(p for p in (study_dir / "sessions").iterdir() if p.is_dir())):
         scfg = OmegaConf.load(run_dir / "config.yaml")
         plan.append(
-            PlannedSession(
-                i, str(scfg.user.id), str(scfg.user.id), i, str(scfg.framework.name), int(scfg.seed)
-            )
+            PlannedSession(i, str(scfg.user.id), str(scfg.user.id), i, str(scfg.framework.name), int(scfg.seed))
         )
         configs.append(scfg)
         records += read_jsonl(run_dir / "interactions.jsonl")
