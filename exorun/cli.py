@@ -71,8 +71,10 @@ def run_session(cfg: DictConfig, run_dir: Path, launch_dir: Path, show_progress:
         OmegaConf.save(cfg, run_dir / "config.yaml", resolve=True)
     spec = session_spec(cfg)
     total = spec.laps * len(spec.tasks)
-    with SessionProgress(console, total, enabled=show_progress) as progress:
-        session = Session(spec, parts, run_dir, listeners=[progress])
+    human = cfg.participant.kind == "human"
+    with SessionProgress(console, total, enabled=show_progress and not human) as progress:
+        listeners = [progress, parts.participant] if human else [progress]
+        session = Session(spec, parts, run_dir, listeners=listeners)
         result = session.run()
     return result.summary
 
@@ -107,6 +109,8 @@ def run_job(cfg: DictConfig) -> dict | None:
         summary = run_session(cfg, run_dir, launch_dir, bool(cfg.ui.progress) and not multirun)
     except ExorunError as exc:
         err_console.print(f"[bold red]exorun: {type(exc).__name__}:[/] {exc}")
+        if "run_dir" in locals() and (run_dir / "session.json").exists() and not (run_dir / "summary.json").exists():
+            err_console.print(f"Every finished interaction is on disk. Resume with: exorun resume={run_dir}")
         if multirun:  # one bad job must not lose the rest of a sweep
             return None
         sys.exit(2)
@@ -124,7 +128,8 @@ def run_job(cfg: DictConfig) -> dict | None:
     except KeyboardInterrupt:
         err_console.print(f"[bold yellow]exorun: interrupted; torque zeroed.[/] Resume with: exorun resume={run_dir}")
         sys.exit(130)
-    title = f"{summary['participant']} · {summary['framework']} · seed {summary['seed']} · simulated participant"
+    who = "real participant" if cfg.participant.kind == "human" else "simulated participant"
+    title = f"{summary['participant']} · {summary['framework']} · seed {summary['seed']} · {who}"
     console.print(lap_table(summary, title))
     console.print(f"run directory: {run_dir}", soft_wrap=True)
     return summary

@@ -22,8 +22,8 @@ KINDS = {
     "model.kind": ("rules", "noisy_rules", "ollama", "openai_compat"),
     "camera.kind": ("sim", "file", "directory", "none"),
     "hardware.kind": ("sim", "mock", "exo"),
-    "participant.kind": ("simulated",),
-    "asr.kind": ("text",),
+    "participant.kind": ("simulated", "human"),
+    "asr.kind": ("text", "whisper"),
     "tracking.kind": ("mlflow", "none"),
 }
 
@@ -127,6 +127,16 @@ def validate(cfg: DictConfig) -> None:
     _num(cfg, "session.initial_delay_s", 0.0, DELAY_LIMIT_S)
     _num(cfg, "session.imu_capture_s", 0.0, 60.0, open_lo=True)
     _num(cfg, "session.calibration_s", 5.0, 600.0)
+    _int(cfg, "asr.max_reprompts", 0, 20)
+    if _get(cfg, "asr.kind") == "whisper":
+        _int(cfg, "asr.beam_size", 1, 20)
+        _choice(cfg, "asr.compute_type", ("int8", "int8_float16", "int8_float32", "float16", "float32", "default"))
+        _choice(cfg, "asr.device", ("cpu", "cuda", "auto"))
+    voice = OmegaConf.select(cfg, "participant.voice")
+    if voice not in (None, "espeak"):
+        raise ConfigError(f"`participant.voice` = {voice!r}; choose null or espeak.")
+    if voice == "espeak" and _get(cfg, "asr.kind") != "whisper":
+        raise ConfigError("`participant.voice=espeak` produces audio: use it with asr=whisper.")
     # track
     _int(cfg, "track.laps", 1, 100)
     tasks = _get(cfg, "track.tasks")
@@ -151,6 +161,27 @@ def validate(cfg: DictConfig) -> None:
     # participant
     if _get(cfg, "participant.kind") == "simulated":
         _validate_simulated_user(cfg, [t.name for t in tasks])
+    else:
+        _validate_human(cfg)
+
+
+def _validate_human(cfg: DictConfig) -> None:
+    from pathlib import Path
+
+    from exorun.participants.enroll import ID_PATTERN
+
+    if OmegaConf.is_missing(cfg.user, "id"):
+        raise ConfigError("`user.id` is required for a real participant: pass user=human user.id=P07.")
+    pid = str(cfg.user.id)
+    if not ID_PATTERN.fullmatch(pid):
+        raise ConfigError(f"`user.id` = {pid!r}: use a pseudonymous id of letters, digits, - or _ (e.g. P07).")
+    if cfg.store.dir is None:
+        raise ConfigError("a real participant needs a stable data directory: pass store=lab (or store.dir=/path).")
+    if not (Path(str(cfg.store.dir)) / pid / "participant.json").exists():
+        raise ConfigError(
+            f"participant {pid} is not enrolled in {cfg.store.dir}: run "
+            f"`exorun-enroll {pid} --data-dir {cfg.store.dir}` first."
+        )
 
 
 def _validate_simulated_user(cfg: DictConfig, track_tasks: list[str]) -> None:

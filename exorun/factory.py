@@ -22,6 +22,7 @@ from exorun.interpret.noisy import NoisyRulesInterpreter
 from exorun.interpret.rules import PitchThresholds, RulesInterpreter
 from exorun.participants.simulated import Perception, PhraseBank, SimulatedParticipant, SpeechStyle
 from exorun.participants.world import Body, SimWorld
+from exorun.perception.asr import TextSpeech
 from exorun.perception.camera import DirectorySource, FrameSource, ImageFileSource, NoCamera, SimCamera
 from exorun.protocol.session import Components, SessionSpec, TaskSpec
 from exorun.tracking.mlflow_tracker import MlflowTracker, NullTracker
@@ -69,6 +70,8 @@ def build_policy(cfg: DictConfig) -> Policy:
 
 
 def build_world(cfg: DictConfig) -> SimWorld:
+    if "body" not in cfg.user:  # a real participant: a neutral body for simulated hardware/camera
+        return SimWorld(body=Body(resting_tilt_deg=0.0, task_lean_deg={}), seed=int(cfg.seed))
     body = cfg.user.body
     return SimWorld(
         body=Body(
@@ -81,8 +84,18 @@ def build_world(cfg: DictConfig) -> SimWorld:
     )
 
 
-def build_participant(cfg: DictConfig, world: SimWorld) -> SimulatedParticipant:
+def build_participant(cfg: DictConfig, world: SimWorld) -> Any:
     u, ph = cfg.user, cfg.participant
+    if ph.kind == "human":
+        from exorun.participants.console import HumanParticipant
+
+        return HumanParticipant(
+            str(u.id),
+            audio_source=build_audio_source(cfg),
+            tts=bool(ph.tts),
+            questionnaire=bool(ph.questionnaire),
+            world=world,
+        )
     return SimulatedParticipant(
         participant_id=str(u.id),
         preferences={t: Params(float(p.scale_pct), float(p.delay_s)) for t, p in u.preferences.items()},
@@ -96,6 +109,48 @@ def build_participant(cfg: DictConfig, world: SimWorld) -> SimulatedParticipant:
         ),
         world=world,
         patience_iterations=int(u.patience_iterations),
+        voice=build_voice(cfg),
+    )
+
+
+def build_voice(cfg: DictConfig) -> Any:
+    if cfg.participant.get("voice") != "espeak":
+        return None
+    from exorun.participants.voice import EspeakVoice
+
+    e = cfg.participant.espeak
+    return EspeakVoice(str(e.voice), int(e.speed_wpm), int(e.pitch), e.noise_dbfs, seed=int(cfg.seed))
+
+
+def build_audio_source(cfg: DictConfig) -> Any:
+    """Where a human participant's audio comes from (only with asr=whisper)."""
+    if cfg.asr.kind != "whisper":
+        return None
+    src = cfg.asr.source
+    from exorun.perception.audio_sources import MicrophoneSource, WavSource
+
+    if src.kind == "wav":
+        return WavSource(str(src.path))
+    return MicrophoneSource(int(src.rate_hz), str(src.mode), float(src.seconds))
+
+
+def build_speech(cfg: DictConfig) -> Any:
+    a = cfg.asr
+    if a.kind == "text":
+        return TextSpeech()
+    from exorun.perception.asr import WhisperSpeech
+
+    return WhisperSpeech(
+        a.model,
+        str(a.device),
+        str(a.compute_type),
+        a.language,
+        int(a.beam_size),
+        bool(a.vad_filter),
+        float(a.silence_dbfs),
+        float(a.no_speech_threshold),
+        float(a.min_avg_logprob),
+        int(a.cpu_threads),
     )
 
 
@@ -215,4 +270,7 @@ def build_components(cfg: DictConfig, run_dir: Path, launch_dir: Path, parent_tr
         policy=build_policy(cfg),
         store=ParticipantStore(store_root, str(cfg.user.id)),
         tracker=build_tracker(cfg, run_dir, launch_dir, parent_tracker),
+        speech=build_speech(cfg),
+        keep_audio=bool(cfg.asr.keep_audio),
+        max_reprompts=int(cfg.asr.max_reprompts),
     )

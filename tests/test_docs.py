@@ -20,11 +20,22 @@ def _leaves(node, prefix=""):
             yield name
 
 
-
 @pytest.mark.parametrize(
     "overrides",
-    [(), ("tracking=mlflow",), ("hardware=mock",), ("model=ollama",), ("model=openai_compat",),
-     ("framework=f2",), ("protocol=pilot",), ("camera=directory",), ("model=noisy_rules",)],
+    [
+        (),
+        ("tracking=mlflow",),
+        ("hardware=mock",),
+        ("model=ollama",),
+        ("model=openai_compat",),
+        ("framework=f2",),
+        ("protocol=pilot",),
+        ("camera=directory",),
+        ("model=noisy_rules",),
+        ("asr=whisper",),
+        ("participant=human", "user=human", "store=lab"),
+        ("store=shared",),
+    ],
 )
 def test_every_config_key_is_documented(make_cfg, overrides):
     cfg = make_cfg(*overrides)

@@ -1,2 +1,4 @@
-# Feedback arrives as text (typed, or the simulated participant's words) — no ASR.
+# Feedback arrives as text (typed by the operator, or the simulated participant's words) — no ASR.
 kind: text
+keep_audio: false
+max_reprompts: 3          # blank feedback is asked again this many times

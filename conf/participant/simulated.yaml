@@ -2,6 +2,10 @@
 # The phrase bank is shared by every simulated participant; "{amount}" is replaced by a
 # small or large modifier depending on how far off the setting feels.
 kind: simulated
+# voice: null → the words reach the interpreter as text (asr=text); espeak → each utterance is
+# synthesised with espeak-ng and goes through the real ASR (use with asr=whisper).
+voice: null
+espeak: {voice: en-us, speed_wpm: 165, pitch: 50, noise_dbfs: -45.0}
 phrases:
   scale:
     increase:

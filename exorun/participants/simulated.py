@@ -7,10 +7,12 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from exorun.participants.world import SimWorld
+from exorun.perception.asr import Utterance
 from exorun.types import Params, keyed_rng
 
 
@@ -57,6 +59,7 @@ class SimulatedParticipant:
         world: SimWorld,
         patience_iterations: int,
         satisfied_likert: int = 5,
+        voice: Any = None,
     ):
         self.id = participant_id
         self._preferences = dict(preferences)
@@ -67,6 +70,7 @@ class SimulatedParticipant:
         self.patience_iterations = patience_iterations
         self._satisfied = satisfied_likert
         self._task = "level_ground_walking"
+        self.voice = voice  # an EspeakVoice: utterances become audio for the real ASR
 
     # -- what the operator does -------------------------------------------------------
     def begin_task(self, task: str, environment: str) -> None:
@@ -80,6 +84,13 @@ class SimulatedParticipant:
 
     def rate(self, current: Params, label: str) -> int:
         return self._feel(current, keyed_rng(self._world.seed, "rate", label))
+
+    def utter(self, current: Params, label: str) -> Utterance:
+        """What the person says, as audio when they have a voice (the system hears only that)."""
+        text = self.speak(current, label)
+        if self.voice is None:
+            return Utterance(text=text)
+        return Utterance(audio=self.voice.synthesize(text), intended_text=text)
 
     def speak(self, current: Params, label: str) -> str:
         rng = keyed_rng(self._world.seed, "speak", label)

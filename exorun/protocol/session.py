@@ -22,6 +22,8 @@ from exorun.analysis.metrics import SATISFIED, per_lap_metrics
 from exorun.frameworks.base import Decision, Policy, likert_reward
 from exorun.hardware.base import Device
 from exorun.interpret.base import Interpreter, InterpreterInput
+from exorun.perception.asr import TextSpeech
+from exorun.perception.audio import write_wav
 from exorun.perception.camera import FrameSource
 from exorun.perception.pitch import calibrate_baseline_deg, mean_pitch_deg
 from exorun.protocol.states import TERMINAL, Event, State, check_transition, make_event
@@ -62,13 +64,16 @@ class SessionSpec:
 
 @dataclass
 class Components:
-    participant: Any  # SimulatedParticipant or, later, the operator console
+    participant: Any  # SimulatedParticipant or the operator console (HumanParticipant)
     device: Device
     camera: FrameSource
     interpreter: Interpreter
     policy: Policy
     store: ParticipantStore
     tracker: Any  # exorun.tracking.mlflow_tracker.Tracker
+    speech: Any = None  # exorun.perception.asr.Speech; None = TextSpeech
+    keep_audio: bool = True
+    max_reprompts: int = 3
 
 
 @dataclass
@@ -111,6 +116,7 @@ class Session:
         self.records: list[dict[str, Any]] = []
         self._seq = 0
         self._done_tasks: set[tuple[int, int]] = set()
+        self.resumed_finished = False
         self._last_info: dict[str, Any] = {}
         meta_path = self.run_dir / "session.json"
         self.resumed = (self.run_dir / "interactions.jsonl").exists() or meta_path.exists()
@@ -229,8 +235,17 @@ class Session:
         c.iteration += 1
         label = f"{self._label()}/I{c.iteration}"
         t0 = time.perf_counter()
-        transcript = p.participant.speak(c.params, label)
+        heard, speech_meta = self._hear(label)
         t_speech = time.perf_counter()
+        if not heard.ok:  # nothing intelligible after the re-prompts: no policy step
+            c.iteration -= 1
+            self._last_info = {
+                "end": "unintelligible",
+                "likert": None,
+                "notice": f"no intelligible feedback after {p.max_reprompts} re-prompts; episode ended",
+            }
+            return S.TASK_END
+        transcript = heard.text
         exemplar = p.policy.exemplar(c.task_name or "")
         out = p.interpreter.interpret(
             InterpreterInput(
@@ -276,11 +291,13 @@ class Session:
             params_after=applied.to_dict(),
             decision=detail,
             interpreter={**(out.meta or {"name": p.interpreter.name}), "notes": list(out.notes)},
+            speech=speech_meta,
             likert=likert,
             reward=reward,
             episode_end=end,
             latency_s={
                 "speech": round(t_speech - t0, 6),
+                "asr": round(float(speech_meta.get("asr", {}).get("latency_s", 0.0)), 6),
                 "interpreter": round(out.latency_s, 6),
                 "policy": round(t_policy - t_speech - out.latency_s, 6),
             },
@@ -293,6 +310,9 @@ class Session:
         p.store.append(rec)
         self.records.append(rec)
         p.tracker.log_iteration(rec, step=len(self.records))
+        observe = getattr(p.participant, "observe", None)
+        if observe is not None:  # the operator console shows what just happened
+            observe(rec, p.device.state())
         if not out.no_change:
             p.policy.learn(rec)
         c.params = applied
@@ -333,11 +353,43 @@ class Session:
         return S.DONE
 
     def _done(self) -> None:
+        finish = getattr(self.parts.participant, "finish", None)
+        if finish is not None and not self.resumed_finished:
+            answers = finish(self.session_id)  # e.g. the NASA-TLX questionnaire
+            if answers:
+                _write_json(self.run_dir / "questionnaire.json", answers)
+                self.parts.store.append_questionnaire(answers)
         self.summary = self._summary()
         _write_json(self.run_dir / "summary.json", self.summary)
         self.parts.tracker.finish("FINISHED", summary=self.summary)
 
     # -- helpers --------------------------------------------------------------------------
+    def _hear(self, label: str) -> tuple[Any, dict[str, Any]]:
+        """The participant's feedback as text; silence or mumbling is re-prompted."""
+        p = self.parts
+        speech = p.speech or TextSpeech()
+        meta: dict[str, Any] = {"source": getattr(speech, "name", "text"), "reprompts": 0, "audio": []}
+        heard = None
+        for attempt in range(p.max_reprompts + 1):
+            lab = label if attempt == 0 else f"{label}/R{attempt}"
+            utterance = p.participant.utter(self.cursor.params, lab)
+            heard = speech.listen(utterance)
+            if utterance.audio is not None and p.keep_audio:
+                path = write_wav(self.run_dir / "audio" / (lab.replace("/", "_") + ".wav"), utterance.audio)
+                meta["audio"].append(str(path.relative_to(self.run_dir)))
+            if utterance.intended_text is not None:
+                meta["intended_text"] = utterance.intended_text  # simulation only, for analysis
+            meta["asr"] = heard.meta
+            if heard.ok:
+                break
+            meta["reprompts"] = attempt + 1
+            if attempt < p.max_reprompts:
+                reprompt = getattr(p.participant, "reprompt", None)
+                if reprompt is not None:
+                    reprompt(heard.reason)
+        assert heard is not None
+        return heard, meta
+
     def _label(self) -> str:
         return f"L{self.cursor.lap}/T{self.cursor.task_index}"
 
@@ -384,6 +436,7 @@ class Session:
             if not c.resume_in_episode:
                 self._done_tasks.discard((c.lap, c.task_index))
         finished = c.lap > self.spec.laps
+        self.resumed_finished = finished and (self.run_dir / "summary.json").exists()
         self._last_info = {
             "resumed_from": {
                 "lap": c.lap,

@@ -84,6 +84,17 @@ RECORD_SCHEMA: dict[str, Any] = {
                 "unsafe": {"type": "array", "items": {"type": "string"}},
             },
         },
+        "speech": {
+            "type": "object",
+            "required": ["source", "reprompts"],
+            "properties": {
+                "source": {"type": "string"},
+                "reprompts": {"type": "integer", "minimum": 0},
+                "audio": {"type": "array", "items": {"type": "string"}},
+                "intended_text": {"type": "string"},
+                "asr": {"type": "object"},
+            },
+        },
         "likert": {"type": "integer", "minimum": 1, "maximum": 7},
         "reward": {"type": "number", "minimum": -1, "maximum": 1},
         "episode_end": {"enum": [None, "satisfied", "iteration_cap", "gave_up", "single_shot"]},
@@ -114,6 +125,7 @@ class Interaction:
     params_after: dict[str, float]
     decision: dict[str, Any]
     interpreter: dict[str, Any]
+    speech: dict[str, Any]
     likert: int
     reward: float
     episode_end: str | None

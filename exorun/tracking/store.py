@@ -53,6 +53,10 @@ class ParticipantStore:
         tmp.write_text(json.dumps(data, indent=2))
         os.replace(tmp, self.calibration_path)  # atomic: never a half-written calibration
 
+    def append_questionnaire(self, answers: dict[str, Any]) -> None:
+        with JsonlWriter(self.dir / "questionnaires.jsonl") as w:
+            w.append(answers)
+
     def close(self) -> None:
         if self._writer is not None:
             self._writer.close()

@@ -1,0 +1,89 @@
+"""Speech benchmark (issue 6): faster-whisper tiny.en int8 latency and real-time factor on a
+≈4 s espeak-ng utterance, and the end-to-end latency from the end of speech to parameters
+applied (ASR → VLM client against the fake Ollama server on 127.0.0.1 → F3 → device).
+
+    python bench/bench_speech.py
+"""
+
+from __future__ import annotations
+
+import os
+import platform
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from exorun.bandit.arms import ArmGrid
+from exorun.bandit.context import ContextEncoder
+from exorun.frameworks.f3 import F3Policy
+from exorun.hardware.sim import SimExo
+from exorun.interpret.base import InterpreterInput
+from exorun.interpret.clients import OllamaChat, RetryPolicy
+from exorun.interpret.guarded import VlmInterpreter
+from exorun.interpret.rules import RulesInterpreter
+from exorun.participants.voice import EspeakVoice
+from exorun.participants.world import Body, SimWorld
+from exorun.perception.asr import Utterance, WhisperSpeech
+from exorun.perception.render import render_scene
+from exorun.types import Params
+from tests.fake_vlm import FakeVlm
+
+TEXT = "can you give me a little more help on these stairs please"
+N = 20
+
+
+def ms(values, q):
+    return float(np.percentile(values, q)) * 1e3
+
+
+def main() -> None:
+    print(f"machine: {platform.machine()}, {os.cpu_count()} cores, python {platform.python_version()}")
+    audio = EspeakVoice(speed_wpm=150, seed=0).synthesize(TEXT)
+    asr = WhisperSpeech(None, compute_type="int8", beam_size=1)
+    asr.listen(Utterance(audio=audio))  # warm
+    lat = []
+    for _ in range(N):
+        heard = asr.listen(Utterance(audio=audio))
+        lat.append(heard.meta["latency_s"])
+    rtf = np.asarray(lat) / audio.duration_s
+    print(f"\nASR: faster-whisper tiny.en int8, beam 1, CPU; utterance {audio.duration_s:.1f} s (espeak-ng)")
+    print(f"  audio duration (real time)       : {audio.duration_s * 1e3:7.0f} ms   (baseline)")
+    print(f"  transcription latency            : median {ms(lat, 50):5.0f} ms  p90 {ms(lat, 90):5.0f} ms")
+    print(f"  real-time factor                 : median {np.median(rtf):.3f}  (target ≤ 0.2)   heard: {heard.text!r}")
+
+    world = SimWorld(Body(4.0, {}), seed=0)
+    frame = render_scene("stair_ascent", "indoor", 0, "b", size=448)
+    policy = F3Policy(ArmGrid(0, 30, 7), ArmGrid(0, 0.3, 7), ContextEncoder(), 0.6, 1.0, "strict", "acted", 0)
+    device = SimExo(world, 100.0, 30.0, 0.3)
+    with FakeVlm() as fake:
+        vlm = VlmInterpreter(
+            OllamaChat(fake.url, fake.model, timeout_s=5, retry=RetryPolicy(0, 0, 0, 5)),
+            RulesInterpreter(),
+            image_max_side=448,
+        )
+        stages = {"asr": [], "interpreter": [], "policy+device": [], "total": []}
+        for i in range(N):
+            t0 = time.perf_counter()  # the participant stops speaking
+            heard = asr.listen(Utterance(audio=audio))
+            t1 = time.perf_counter()
+            out = vlm.interpret(InterpreterInput(heard.text, 8.0, frame, Params(10, 0.1), key=f"b{i}"))
+            t2 = time.perf_counter()
+            applied = device.apply(policy.propose(out.interpretation, Params(10, 0.1), f"b{i}").params)
+            t3 = time.perf_counter()
+            for k, v in zip(stages, (t1 - t0, t2 - t1, t3 - t2, t3 - t0), strict=True):
+                stages[k].append(v)
+    print("\nend of speech → parameters applied (fake VLM server on 127.0.0.1, hardware=sim)")
+    for k, v in stages.items():
+        print(f"  {k:32s} : median {ms(v, 50):6.1f} ms  p90 {ms(v, 90):6.1f} ms")
+    print(
+        f"  (last applied: scale {applied.scale_pct:.1f} %, delay {applied.delay_s:.2f} s; a real Qwen 2.5 VL adds "
+        "its own generation time on the GPU server)"
+    )
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,2 @@
+# Real participants: a stable local directory (never synced by exorun), one folder per id.
+dir: data/participants

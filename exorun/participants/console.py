@@ -1,0 +1,198 @@
+"""The operator console (`participant=human`): the operator runs the study from a terminal.
+
+It shows the lap, task, parameters, the last transcript, the interpretation, the change
+and the device state; keys start an episode when the participant asks, capture speech or
+take typed feedback, skip a task, pause and resume, and abort safely (the device fades to
+zero torque; the session stays resumable). Likert ratings are validated; after the
+session the NASA-TLX questionnaire is captured into the records.
+"""
+
+from __future__ import annotations
+
+import re
+import shutil
+import subprocess
+from collections.abc import Callable
+from datetime import UTC, datetime
+from typing import Any
+
+from rich.console import Console
+from rich.markup import escape
+from rich.panel import Panel
+from rich.table import Table
+
+from exorun.errors import ExorunError
+from exorun.perception.asr import Utterance
+from exorun.types import Params
+
+NASA_TLX = (
+    ("mental_demand", "How mentally demanding was the task?"),
+    ("physical_demand", "How physically demanding was the task?"),
+    ("temporal_demand", "How hurried or rushed was the pace of the task?"),
+    ("performance", "How successful were you in accomplishing what you were asked to do? (0 = perfect, 100 = failure)"),
+    ("effort", "How hard did you have to work to accomplish your level of performance?"),
+    ("frustration", "How insecure, discouraged, irritated, stressed and annoyed were you?"),
+)
+_WORDS = {"one": 1, "two": 2, "three": 3, "four": 4, "five": 5, "six": 6, "seven": 7}
+
+
+class OperatorAbort(ExorunError):
+    """The operator aborted: the device fades to zero torque; resume the session later."""
+
+
+def parse_likert(text: str) -> int:
+    """A 1–7 rating from what the operator typed, or ValueError saying what is accepted."""
+    t = text.strip().lower()
+    if t in _WORDS:
+        return _WORDS[t]
+    if re.fullmatch(r"[1-7]", t):
+        return int(t)
+    raise ValueError(
+        f"{text.strip()!r} is not a rating: type a whole number from 1 (strongly dislike) to 7 (strongly like)"
+    )
+
+
+def parse_tlx(text: str) -> int:
+    t = text.strip()
+    if re.fullmatch(r"\d{1,3}", t) and 0 <= int(t) <= 100 and int(t) % 5 == 0:
+        return int(t)
+    raise ValueError(f"{t!r}: type 0–100 in steps of 5")
+
+
+class HumanParticipant:
+    kind = "human"
+    patience_iterations = 10**9  # the participant and operator decide; framework.max_iterations caps
+
+    def __init__(
+        self,
+        participant_id: str,
+        console: Console | None = None,
+        ask: Callable[[str], str] | None = None,
+        audio_source: Any = None,
+        tts: bool = False,
+        questionnaire: bool = True,
+        world: Any = None,
+    ):
+        self.id = participant_id
+        self.world = world  # with simulated hardware only: what the simulated IMU and camera see
+        self.console = console or Console(highlight=False)
+        self.ask = ask or (lambda prompt: self.console.input(escape(prompt)))
+        self.audio_source = audio_source
+        self.tts = tts and shutil.which("espeak-ng") is not None
+        self.questionnaire = questionnaire
+        self.lap, self.task, self.environment = 1, "", ""
+
+    # -- session listener: keep the header current ---------------------------------------
+    def __call__(self, event: Any) -> None:
+        self.lap = event.lap
+        if event.dst == "calibrate":
+            self._say("Calibration: please walk on level ground for ten seconds.")
+            self.console.print("[bold]Calibration[/]: the participant walks on level ground (10 s).")
+
+    # -- what the operator does -------------------------------------------------------------
+    def begin_task(self, task: str, environment: str) -> None:
+        self.task, self.environment = task, environment
+        if self.world is not None:
+            self.world.enter(task, environment)
+        self.console.rule(f"lap {self.lap} · {task.replace('_', ' ')} · {environment}")
+        self._say(f"Next task: {task.replace('_', ' ')}.")
+
+    def wants_episode(self, current: Params, label: str) -> bool:
+        self.console.print(f"current setting: scale {current.scale_pct:.1f} %, delay {current.delay_s:.3f} s")
+        while True:
+            key = self._key("[e] start an episode (the participant asked)  [n] next task  [p] pause  [a] abort > ")
+            if key == "e":
+                return True
+            if key in ("n", "s"):
+                return False
+            if key == "p":
+                self._pause()
+            elif key == "a":
+                raise OperatorAbort("aborted by the operator; torque faded to zero")
+            else:
+                self.console.print("[yellow]Type e, n, p or a.[/]")
+
+    def utter(self, current: Params, label: str) -> Utterance:
+        self._say("How does the assistance feel?")
+        if self.audio_source is not None:
+            while True:
+                key = self._key("[s] capture speech  [t] type it instead  [a] abort > ")
+                if key == "s":
+                    return Utterance(audio=self.audio_source.capture())
+                if key == "t":
+                    break
+                if key == "a":
+                    raise OperatorAbort("aborted by the operator; torque faded to zero")
+        text = self.ask("participant's feedback (typed) > ")
+        if text.strip().lower() == ":abort":
+            raise OperatorAbort("aborted by the operator; torque faded to zero")
+        return Utterance(text=text)
+
+    def reprompt(self, reason: str) -> None:
+        self.console.print(f"[yellow]Didn't catch that ({reason}) — ask the participant to say it again.[/]")
+        self._say("Sorry, could you say that again?")
+
+    def rate(self, current: Params, label: str) -> int:
+        self._say("Please rate the new setting from one to seven.")
+        while True:
+            text = self.ask("Likert rating 1–7 (1 strongly dislike … 7 strongly like) > ")
+            if text.strip().lower() in ("a", ":abort"):
+                raise OperatorAbort("aborted by the operator; torque faded to zero")
+            try:
+                return parse_likert(text)
+            except ValueError as exc:
+                self.console.print(f"[red]{exc}[/]")
+
+    def observe(self, record: dict[str, Any], device: dict[str, Any]) -> None:
+        i = record["interpretation"]
+        table = Table.grid(padding=(0, 2))
+        table.add_row("heard", escape(f"“{record['transcript']}”"))
+        table.add_row(
+            "interpretation",
+            f"{i['parameters_to_change']} · {i['direction']} · {i['locomotion_task']} · "
+            f"{i['terrain_grade']} · {i['exertion_demand']} · {i['environment']}",
+        )
+        b, a = record["params_before"], record["params_after"]
+        table.add_row(
+            "change",
+            f"scale {b['scale_pct']:.1f} → {a['scale_pct']:.1f} %, delay {b['delay_s']:.3f} → {a['delay_s']:.3f} s",
+        )
+        table.add_row("rating", f"{record['likert']}  ({record['episode_end'] or 'iterating'})")
+        table.add_row("device", ", ".join(f"{k} {v}" for k, v in device.items()))
+        for note in record["interpreter"].get("notes", []):
+            table.add_row("[yellow]notice[/]", note)
+        self.console.print(Panel(table, title=f"episode {record['episode']} · iteration {record['iteration']}"))
+
+    def finish(self, session_id: str) -> dict[str, Any] | None:
+        if not self.questionnaire:
+            return None
+        self.console.rule("NASA-TLX (raw): 0 = very low … 100 = very high, steps of 5")
+        answers: dict[str, Any] = {
+            "instrument": "NASA-TLX (raw)",
+            "session_id": session_id,
+            "participant": self.id,
+            "timestamp": datetime.now(UTC).isoformat(timespec="seconds"),
+        }
+        for key, question in NASA_TLX:
+            while True:
+                try:
+                    answers[key] = parse_tlx(self.ask(f"{question} > "))
+                    break
+                except ValueError as exc:
+                    self.console.print(f"[red]{exc}[/]")
+        answers["raw_tlx"] = sum(answers[k] for k, _ in NASA_TLX) / len(NASA_TLX)
+        return answers
+
+    # -- helpers --------------------------------------------------------------------------
+    def _key(self, prompt: str) -> str:
+        return self.ask(prompt).strip().lower()[:1]
+
+    def _pause(self) -> None:
+        self.console.print("[bold]paused[/] — the participant can rest.")
+        while self._key("[r] resume  [a] abort > ") != "r":
+            if self._key("really abort? [y/n] > ") == "y":
+                raise OperatorAbort("aborted by the operator during a pause")
+
+    def _say(self, text: str) -> None:
+        if self.tts:
+            subprocess.Popen(["espeak-ng", text], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
