@@ -8,21 +8,26 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 from exorun.protocol.states import Event
 
 
+def progress_bar(console: Console, enabled: bool = True) -> Progress:
+    """The one progress bar style: description, bar, done/total, elapsed."""
+    return Progress(
+        TextColumn("[bold]{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        console=console,
+        transient=True,
+        disable=not enabled,
+    )
+
+
 class SessionProgress:
     """Advances one step per task walked; logs each finished episode."""
 
     def __init__(self, console: Console, total_tasks: int, enabled: bool = True):
         self.console = console
         self.enabled = enabled
-        self.progress = Progress(
-            TextColumn("[bold]{task.description}"),
-            BarColumn(),
-            MofNCompleteColumn(),
-            TimeElapsedColumn(),
-            console=console,
-            transient=True,
-            disable=not enabled,
-        )
+        self.progress = progress_bar(console, enabled)
         self.task_id = self.progress.add_task("session", total=total_tasks)
 
     def __enter__(self) -> SessionProgress:

@@ -17,7 +17,6 @@ from typing import Any
 from hydra import compose
 from omegaconf import DictConfig, OmegaConf, open_dict
 from rich.console import Console
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
 from exorun.analysis.figures import fig_comparison, fig_outcomes, fig_satisfaction, fig_settled
@@ -30,6 +29,7 @@ from exorun.participants.population import draw_user
 from exorun.protocol.session import Session
 from exorun.tracking.jsonl import JsonlWriter, read_jsonl
 from exorun.types import Params, keyed_rng
+from exorun.ui import progress_bar
 
 FIGURES = (
     "fig5_1_satisfaction_recovery.png",
@@ -110,15 +110,7 @@ def run_study(
     parent.start(f"study-{study.name}")
     oracle = JsonlWriter(study_dir / "oracle.jsonl")
     records: list[dict[str, Any]] = []
-    progress = Progress(
-        TextColumn("[bold]{task.description}"),
-        BarColumn(),
-        MofNCompleteColumn(),
-        TimeElapsedColumn(),
-        console=console,
-        transient=True,
-        disable=not show_progress,
-    )
+    progress = progress_bar(console, show_progress)
     try:
         with progress:
             bar = progress.add_task("study", total=len(plan))
