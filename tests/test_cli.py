@@ -71,19 +71,21 @@ def test_help_and_cfg_job(cli):
     assert "complete" in completion
 
 
-@pytest.mark.parametrize("kill_at", [2, 7])
-def test_sigkill_mid_episode_then_resume(cli, tmp_path, kill_at):
+@pytest.mark.parametrize("where", ["mid_episode", "episode_end", "task_after_episode", "last"])
+def test_sigkill_then_resume(cli, tmp_path, where):
+    """Kill at a point of each kind; the resumed run's records equal an uninterrupted run's."""
     cli("tracking=none", "user=p2", "seed=4", "hydra.run.dir=ref")
     ref_records = read_jsonl(tmp_path / "ref" / "interactions.jsonl")
-    assert len(ref_records) > kill_at
+    ends = [i for i, r in enumerate(ref_records) if r["episode_end"] is not None]
+    kill_at = {
+        "mid_episode": next(i for i, r in enumerate(ref_records) if r["episode_end"] is None) + 1,
+        "episode_end": ends[0] + 1,
+        "task_after_episode": ends[len(ends) // 2] + 1,
+        "last": len(ref_records),
+    }[where]
 
     killed = cli(
-        "tracking=none",
-        "user=p2",
-        "seed=4",
-        "hydra.run.dir=k",
-        f"debug.sigkill_after_records={kill_at}",
-        check=False,
+        "tracking=none", "user=p2", "seed=4", "hydra.run.dir=k", f"debug.sigkill_after_records={kill_at}", check=False
     )
     assert killed.returncode in (-signal.SIGKILL, 128 + signal.SIGKILL)
     assert len(read_jsonl(tmp_path / "k" / "interactions.jsonl")) == kill_at
@@ -98,6 +100,10 @@ def test_sigkill_mid_episode_then_resume(cli, tmp_path, kill_at):
     assert len({r["record_id"] for r in resumed}) == len(resumed)
     events = read_jsonl(tmp_path / "k" / "events.jsonl")
     assert any("resumed_from" in e["info"] for e in events)
+    assert (
+        json.loads((tmp_path / "k" / "summary.json").read_text())["laps"]
+        == json.loads((tmp_path / "ref" / "summary.json").read_text())["laps"]
+    )
 
 
 def test_resume_of_a_finished_run_changes_nothing(cli, tmp_path):

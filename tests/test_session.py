@@ -143,3 +143,43 @@ def test_exception_aborts_and_zeroes_device(make_cfg, tmp_path):
         Session(session_spec(cfg), parts, tmp_path / "r", [events.append]).run()
     assert events[-1].dst == "aborted" and "interpreter crashed" in events[-1].info["error"]
     assert parts.device.params.scale_pct == 0.0 and not parts.device.enabled
+
+
+def test_resume_right_after_an_episode_ended_moves_on(make_cfg, tmp_path):
+    """The killed process had finished the episode but not the task: the resumed session must
+    not ask the participant about that task again (a second episode would change history)."""
+    import shutil
+
+    from exorun.factory import build_components, session_spec
+    from exorun.protocol.session import Session
+
+    cfg = make_cfg("user=p2", "seed=4")
+    ref = tmp_path / "ref"
+    Session(session_spec(cfg), build_components(cfg, ref, tmp_path), ref).run()
+    records = read_jsonl(ref / "interactions.jsonl")
+    cut = next(i for i, r in enumerate(records) if r["episode_end"] is not None) + 1
+    end = records[cut - 1]
+    k = tmp_path / "k"
+    (k / "participants" / "p2").mkdir(parents=True)
+    shutil.copy(ref / "session.json", k / "session.json")
+    shutil.copy(ref / "participants" / "p2" / "calibration.json", k / "participants" / "p2" / "calibration.json")
+    lines = (ref / "interactions.jsonl").read_text().splitlines(keepends=True)[:cut]
+    (k / "interactions.jsonl").write_text("".join(lines))
+    (k / "participants" / "p2" / "history.jsonl").write_text("".join(lines))
+    progress = [
+        p for p in read_jsonl(ref / "progress.jsonl") if (p["lap"], p["task_index"]) < (end["lap"], end["task_index"])
+    ]
+    (k / "progress.jsonl").write_text("".join(json.dumps(p) + "\n" for p in progress))
+
+    parts = build_components(cfg, k, tmp_path)
+    asked = []
+    real = parts.participant.wants_episode
+
+    def spy(params, label):
+        asked.append(label)
+        return real(params, label)
+
+    parts.participant.wants_episode = spy
+    result = Session(session_spec(cfg), parts, k).run()
+    assert f"L{end['lap']}/T{end['task_index']}" not in asked
+    assert _stable(result.records) == _stable(records)

@@ -89,7 +89,9 @@ class F3Policy:
             grid = self.grids[p]
             mask = grid.direction_mask(direction, values[p], self.mask_mode)
             scores = np.where(mask, self.bandits[p].scores(x), -np.inf)
-            best = np.flatnonzero(scores >= scores.max() - 1e-12)
+            # Ties within 1e-9: a resumed run (batch refit) and an uninterrupted one (incremental
+            # updates) agree to ~1e-12, so both see the same tied set and draw the same arm.
+            best = np.flatnonzero(scores >= scores.max() - 1e-9)
             arm = int(rng.choice(best))  # seeded tie-break: a cold bandit must still move
             values[p] = float(grid.values[arm])
             detail["arms"][p] = arm

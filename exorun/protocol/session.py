@@ -117,6 +117,7 @@ class Session:
         self._seq = 0
         self._done_tasks: set[tuple[int, int]] = set()
         self.resumed_finished = False
+        self._episode_done_at: tuple[int, int] | None = None
         self._last_info: dict[str, Any] = {}
         meta_path = self.run_dir / "session.json"
         self.resumed = (self.run_dir / "interactions.jsonl").exists() or meta_path.exists()
@@ -212,6 +213,10 @@ class Session:
         task = self.spec.tasks[c.task_index]
         c.task_name = task.name
         if (c.lap, c.task_index) in self._done_tasks:
+            return S.TASK_END
+        if (c.lap, c.task_index) == self._episode_done_at:
+            # Resumed right after this task's episode ended: the task is over, not re-asked.
+            self._episode_done_at = None
             return S.TASK_END
         self.parts.participant.begin_task(task.name, task.environment)
         if c.resume_in_episode:
@@ -434,7 +439,7 @@ class Session:
             c.iteration = last_rec["iteration"]
             c.resume_in_episode = last_rec["episode_end"] is None
             if not c.resume_in_episode:
-                self._done_tasks.discard((c.lap, c.task_index))
+                self._episode_done_at = (c.lap, c.task_index)
         finished = c.lap > self.spec.laps
         self.resumed_finished = finished and (self.run_dir / "summary.json").exists()
         self._last_info = {
