@@ -16,8 +16,6 @@ from exorun.frameworks.f3 import F3Policy
 from exorun.frameworks.recommender import ValueProposalPolicy
 from exorun.hardware.sim import SimExo
 from exorun.interpret.base import Interpreter
-from exorun.interpret.clients import OllamaChat, OpenAICompatChat, RetryPolicy
-from exorun.interpret.guarded import VlmInterpreter
 from exorun.interpret.noisy import NoisyRulesInterpreter
 from exorun.interpret.rules import PitchThresholds, RulesInterpreter
 from exorun.participants.simulated import Perception, PhraseBank, SimulatedParticipant, SpeechStyle
@@ -169,6 +167,9 @@ def build_interpreter(cfg: DictConfig, transport: Any = None) -> Interpreter:
             ignore_imu_rate=float(m.ignore_imu_rate),
             flip_rate=float(m.flip_rate),
         )
+    from exorun.interpret.clients import OllamaChat, OpenAICompatChat, RetryPolicy  # httpx only when needed
+    from exorun.interpret.guarded import VlmInterpreter
+
     retry = RetryPolicy(int(m.retries), float(m.backoff_s), float(m.backoff_max_s), float(m.deadline_s))
     common = {
         "timeout_s": float(m.timeout_s),
