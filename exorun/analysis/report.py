@@ -74,8 +74,12 @@ def render_report(summary: Mapping[str, Any], meta: Mapping[str, Any], figures: 
         lines += [
             "",
             f"F1 freeze rate: thesis {reported_freeze(summary):.1f} % · simulated "
-            f"{_cell(f1, 'freeze_rate', '{:.1f} %', 100)} (offline interpreter; use model=noisy_rules "
-            "to inject the VLM's freezes).",
+            f"{_cell(f1, 'freeze_rate', '{:.1f} %', 100)} with interpreter `{meta.get('model', 'rules')}`"
+            + (
+                " (the offline rules freeze only at a range end; model=noisy_rules injects the VLM's freezes)."
+                if meta.get("model", "rules") == "rules"
+                else "."
+            ),
         ]
     lines += [
         "",

@@ -174,6 +174,7 @@ def write_study_outputs(
         "sessions": len(plan),
         "order": cfg.study.order,
         "resamples": cfg.study.bootstrap_resamples,
+        "model": str(cfg.model.kind),
     }
     report = render_report(summary, meta, [f"figures/{f}" for f in FIGURES])
     (study_dir / "report.md").write_text(report)
