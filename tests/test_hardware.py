@@ -336,3 +336,15 @@ def test_exo_refuses_to_start_when_can_is_down(cli, tmp_path):
     )
     assert proc.returncode == 2 and "ip link set can-exorun-test0 up type can bitrate 1000000" in proc.stderr
     assert not (tmp_path / "r" / "interactions.jsonl").exists()
+
+
+def test_a_single_dropped_reply_is_ridden_out(mock_device):
+    """One lost CAN reply is shorter than the watchdog: assistance continues, no fault."""
+    dev, _ = mock_device()
+    with dev:
+        dev.apply(Params(20.0, 0.1))
+        dev.walk(0.5, "warm")
+        dev.sim_motors[1].drop_replies = 1
+        dev.walk(0.5, "after")
+        assert dev.loop.faulted is None and dev.sim_motors[1].enabled
+        assert max(abs(t) for t in _commanded(dev)) > 0.1
