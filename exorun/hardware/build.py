@@ -66,10 +66,9 @@ def build_exo(cfg: DictConfig, world: SimWorld | None, run_dir: Path) -> ExoDevi
         assert world is not None
         channel = str(h.can.channel or virtual_channel())
         bus = can.Bus(interface="virtual", channel=channel)
-        for spec in specs:
-            motor_bus = can.Bus(interface="virtual", channel=channel)
-            extra.append(motor_bus)
-            sim_motors.append(SimulatedAK80(motor_bus, spec.motor_id, ranges))
+        motor_bus = can.Bus(interface="virtual", channel=channel)  # the motors' side of the wire
+        extra.append(motor_bus)
+        sim_motors = [SimulatedAK80(motor_bus, spec.motor_id, ranges) for spec in specs]
         imu = GaitImuReader(world, rate, float(h.mass_kg))
     else:
         channel = str(h.can.channel)

@@ -20,7 +20,7 @@ from exorun.errors import DeviceFault
 from exorun.hardware.imu import ImuReader
 from exorun.hardware.motor import MotorPair
 from exorun.hardware.sim import clamp_params
-from exorun.hardware.sim_motor import SimulatedAK80
+from exorun.hardware.sim_motor import MotorBank, SimulatedAK80
 from exorun.types import ImuWindow, Params
 
 
@@ -50,6 +50,7 @@ class ExoDevice:
         self.can_log = can_log
         self.extra_buses = extra_buses or []
         self.kind = kind
+        self.bank = MotorBank(self.sim_motors[0].bus, self.sim_motors) if self.sim_motors else None
         self.now_s = 0.0
         self.params = Params(0.0, 0.0)
         self.enabled = False
@@ -141,9 +142,10 @@ class ExoDevice:
         and move with the wearer's hip."""
         angle, velocity = self.imu.hip()
         dt = 1.0 / self.rate_hz
+        assert self.bank is not None
+        self.bank.poll(now_s)
         for m, spec in zip(self.sim_motors, self.motors.motors, strict=True):
             i = 0 if spec.side == "right" else 1
-            m.poll(now_s)
             m.step(dt, now_s, spec.sign * angle[i], spec.sign * velocity[i])
 
 

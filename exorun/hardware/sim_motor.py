@@ -55,29 +55,33 @@ class SimulatedAK80:
         self.timed_out = False
 
     def poll(self, now_s: float) -> int:
-        """Handle every pending frame addressed to this motor; returns how many."""
+        """Handle every pending frame on this motor's own bus; returns how many were its own."""
         handled = 0
         while (msg := self.bus.recv(timeout=0.0)) is not None:
-            if msg.arbitration_id != self.motor_id or len(msg.data) != 8:
-                continue
-            handled += 1
-            self.frames_seen += 1
-            self.last_frame_s = now_s
-            self.timed_out = False
-            data = bytes(msg.data)
-            special = SPECIAL_FRAMES.get(data)
-            if special == "enter":
-                self.enabled = True
-            elif special == "exit":
-                self.enabled = False
-                self.command = Command()
-            elif special == "zero":
-                self.zero_offset_rad += self.position_rad
-                self.position_rad = 0.0
-            else:
-                self.command = unpack_command(data, self.ranges)
-            self._reply(now_s)
+            handled += self.handle(msg, now_s)
         return handled
+
+    def handle(self, msg: can.Message, now_s: float) -> bool:
+        """One frame, as the firmware treats it: special frames, commands; always a reply."""
+        if msg.arbitration_id != self.motor_id or len(msg.data) != 8:
+            return False
+        self.frames_seen += 1
+        self.last_frame_s = now_s
+        self.timed_out = False
+        data = bytes(msg.data)
+        special = SPECIAL_FRAMES.get(data)
+        if special == "enter":
+            self.enabled = True
+        elif special == "exit":
+            self.enabled = False
+            self.command = Command()
+        elif special == "zero":
+            self.zero_offset_rad += self.position_rad
+            self.position_rad = 0.0
+        else:
+            self.command = unpack_command(data, self.ranges)
+        self._reply(now_s)
+        return True
 
     def _reply(self, now_s: float) -> None:
         if self.drop_replies > 0:
@@ -126,3 +130,18 @@ class SimulatedAK80:
 
     def overheat(self, temperature_c: float = 95.0) -> None:
         self.temperature_c = temperature_c
+
+
+class MotorBank:
+    """Several simulated motors behind one bus connection (as on one CAN bus): each frame is
+    dispatched by CAN id, so the virtual bus copies every frame once, not once per motor."""
+
+    def __init__(self, bus: can.BusABC, motors: list[SimulatedAK80]):
+        self.bus = bus
+        self.by_id = {m.motor_id: m for m in motors}
+
+    def poll(self, now_s: float) -> None:
+        while (msg := self.bus.recv(timeout=0.0)) is not None:
+            motor = self.by_id.get(msg.arbitration_id)
+            if motor is not None:
+                motor.handle(msg, now_s)
