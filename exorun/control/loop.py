@@ -7,6 +7,7 @@ a stop, SIGINT or an exception fades torque to zero and disables the motors.
 from __future__ import annotations
 
 import time
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -26,14 +27,15 @@ class LoopStats:
     period_s: float
     ticks: int = 0
     missed: int = 0
-    compute_s: list[float] = field(default_factory=list)
-    jitter_s: list[float] = field(default_factory=list)
+    # Bounded: a long real-time session keeps the last 100k ticks, not one float per tick forever.
+    compute_s: deque[float] = field(default_factory=lambda: deque(maxlen=100_000))
+    jitter_s: deque[float] = field(default_factory=lambda: deque(maxlen=100_000))
     max_torque_nm: float = 0.0
     faults: list[str] = field(default_factory=list)
 
     def summary(self) -> dict[str, float | int | list[str]]:
-        c = np.asarray(self.compute_s[-100_000:]) if self.compute_s else np.zeros(1)
-        j = np.asarray(self.jitter_s[-100_000:]) if self.jitter_s else np.zeros(1)
+        c = np.asarray(self.compute_s) if self.compute_s else np.zeros(1)
+        j = np.asarray(self.jitter_s) if self.jitter_s else np.zeros(1)
         return {
             "rate_hz": 1.0 / self.period_s,
             "ticks": self.ticks,
@@ -112,7 +114,7 @@ class ControlLoop:
         self.faulted: str | None = None
         self.last_reply_s = 0.0
         self.last_imu_s = 0.0
-        self.pelvis_acc: list[np.ndarray] = []
+        self.capture: list[np.ndarray] | None = None  # pelvis samples, only while one is requested
 
     def tick(self, now_s: float) -> None:
         t0 = time.perf_counter()
@@ -122,7 +124,8 @@ class ControlLoop:
         right, left, imu_t, pelvis = self.read_inputs(now_s)
         if imu_t is not None:
             self.last_imu_s = imu_t
-            self.pelvis_acc.append(pelvis)
+            if self.capture is not None:
+                self.capture.append(pelvis)
         torque = self.c.step(right, left, now_s) if imu_t is not None else np.zeros(2)
         if now_s - self.last_imu_s > self.c.safety.watchdog_s:
             self.fault(f"IMU silent for {(now_s - self.last_imu_s) * 1e3:.0f} ms", now_s)

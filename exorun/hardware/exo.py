@@ -106,10 +106,12 @@ class ExoDevice:
         self._run(duration_s)
 
     def read_pelvis_imu(self, duration_s: float, label: str) -> ImuWindow:
-        start = len(self.loop.pelvis_acc)
-        self._run(duration_s)
-        samples = self.loop.pelvis_acc[start:]
-        del self.loop.pelvis_acc[:]  # keep memory flat over long sessions
+        self.loop.capture = []
+        try:
+            self._run(duration_s)
+            samples = self.loop.capture
+        finally:
+            self.loop.capture = None
         if not samples:
             raise DeviceFault("the pelvis IMU delivered no samples; torque zeroed")
         return ImuWindow(np.asarray(samples), self.rate_hz)
@@ -155,11 +157,7 @@ def virtual_channel(prefix: str = "exorun") -> str:
 
 
 def socketcan_is_up(channel: str) -> bool:
-    state = Path(f"/sys/class/net/{channel}/operstate")
+    """The interface exists and is administratively up (IFF_UP); CAN links often report
+    operstate "unknown", so the flag, not operstate, is the test."""
     flags = Path(f"/sys/class/net/{channel}/flags")
-    if not state.exists():
-        return False
-    if state.read_text().strip() in ("up", "unknown"):
-        return True
-    # CAN interfaces report "unknown" or "up"; the IFF_UP bit is the real test.
     return flags.exists() and int(flags.read_text().strip(), 16) & 0x1 == 1
