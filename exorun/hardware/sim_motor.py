@@ -47,7 +47,6 @@ class SimulatedAK80:
         self.torque_nm = 0.0
         self.temperature_c = self.m.ambient_c
         self.last_frame_s = 0.0
-        self.zero_offset_rad = 0.0
         # Fault injection
         self.drop_replies = 0  # drop the next N replies
         self.error_code = 0
@@ -76,8 +75,7 @@ class SimulatedAK80:
             self.enabled = False
             self.command = Command()
         elif special == "zero":
-            self.zero_offset_rad += self.position_rad
-            self.position_rad = 0.0
+            self.position_rad = 0.0  # the encoder's new zero is where the joint is now
         else:
             self.command = unpack_command(data, self.ranges)
         self._reply(now_s)

@@ -83,6 +83,14 @@ class _HttpChat:
     def close(self) -> None:
         self._http.close()
 
+    def _probe(self, path: str, hint: str) -> dict:
+        """The start-up GET; a dead or wrong server becomes one paragraph saying what to run."""
+        try:
+            body, _ = self._request("GET", path)
+        except InterpreterError as exc:  # ServerUnavailable included
+            raise InterpreterError(f"no {self.name} server answers at {self.base_url} ({exc}). {hint}") from None
+        return body
+
     def _request(self, method: str, path: str, payload: dict[str, Any] | None = None) -> tuple[dict, int]:
         """One call with retries; returns (body, retries used)."""
         start = time.monotonic()
@@ -127,13 +135,9 @@ class OllamaChat(_HttpChat):
         self.keep_alive = keep_alive
 
     def check(self) -> None:
-        try:
-            body, _ = self._request("GET", "/api/tags")
-        except (ServerUnavailable, InterpreterError) as exc:
-            raise InterpreterError(
-                f"no Ollama server answers at {self.base_url} ({exc}). Start it with `ollama serve` "
-                f"(and `ollama pull {self.model}`), or set model.base_url."
-            ) from None
+        body = self._probe(
+            "/api/tags", f"Start it with `ollama serve` (and `ollama pull {self.model}`), or set model.base_url."
+        )
         names = {m.get("name") for m in body.get("models", [])} | {m.get("model") for m in body.get("models", [])}
         wanted = {self.model, f"{self.model}:latest"} if ":" not in self.model else {self.model}
         if not names & wanted:
@@ -179,13 +183,9 @@ class OpenAICompatChat(_HttpChat):
         self.sampling = sampling or {}
 
     def check(self) -> None:
-        try:
-            body, _ = self._request("GET", "/models")
-        except (ServerUnavailable, InterpreterError) as exc:
-            raise InterpreterError(
-                f"no OpenAI-compatible server answers at {self.base_url} ({exc}). Start it (e.g. "
-                f"`vllm serve {self.model}`) or set model.base_url (it ends in /v1)."
-            ) from None
+        body = self._probe(
+            "/models", f"Start it (e.g. `vllm serve {self.model}`) or set model.base_url (it ends in /v1)."
+        )
         ids = {m.get("id") for m in body.get("data", [])}
         if self.model not in ids:
             raise InterpreterError(f"model {self.model!r} is not served at {self.base_url} (served: {_names(ids)}).")

@@ -81,14 +81,19 @@ class WhisperSpeech:
         cpu_threads: int = 0,
     ):
         path = model or default_model_path()
-        if model and "/" in model and not Path(model).exists():
-            raise ConfigError(f"`asr.model` = {model} does not exist (a CTranslate2 Whisper model directory).")
         from faster_whisper import WhisperModel
 
         self.model_name = Path(path).name if Path(path).exists() else path
-        self.model = WhisperModel(
-            path, device=device, compute_type=compute_type, cpu_threads=cpu_threads, local_files_only=True
-        )
+        try:
+            self.model = WhisperModel(
+                path, device=device, compute_type=compute_type, cpu_threads=cpu_threads, local_files_only=True
+            )
+        except Exception as exc:  # a missing model, an unsupported compute type, no CUDA
+            raise ConfigError(
+                f"cannot load the Whisper model {path!r} on {device}/{compute_type} ({type(exc).__name__}); "
+                "nothing is downloaded at run time: pass asr.model=<a local CTranslate2 model directory>, "
+                "or leave it null for the offline tiny.en."
+            ) from None
         self.language = language
         self.beam_size = beam_size
         self.vad_filter = vad_filter

@@ -22,6 +22,7 @@ from rich.table import Table
 from exorun.analysis.figures import fig_comparison, fig_outcomes, fig_satisfaction, fig_settled
 from exorun.analysis.report import render_report
 from exorun.analysis.study import episode_rows, summarize
+from exorun.analysis.table import fmt
 from exorun.config import validate
 from exorun.errors import ConfigError
 from exorun.factory import build_components, build_participant, build_tracker, build_world, session_spec
@@ -193,17 +194,13 @@ def study_table(summary: dict[str, Any]) -> Table:
                 fw.upper(),
                 lap.removeprefix("lap_"),
                 str(m["episodes"]),
-                _fmt(m["one_shot_rate"], "{:.0%}"),
-                _fmt(m["no_improvement_rate"], "{:.0%}"),
-                _fmt(m["mean_terminal_likert"], "{:.2f}"),
-                _fmt(m["mean_within_episode_gain"], "{:+.2f}"),
-                _fmt(m["regret"], "{:.2f}"),
+                fmt(m["one_shot_rate"], "{:.0%}"),
+                fmt(m["no_improvement_rate"], "{:.0%}"),
+                fmt(m["mean_terminal_likert"], "{:.2f}"),
+                fmt(m["mean_within_episode_gain"], "{:+.2f}"),
+                fmt(m["regret"], "{:.2f}"),
             )
     return table
-
-
-def _fmt(value: float | None, pattern: str) -> str:
-    return "—" if value is None else pattern.format(value)
 
 
 def _write_oracle(oracle: JsonlWriter, cfg: DictConfig, records: list[dict[str, Any]]) -> None:
