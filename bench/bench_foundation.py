@@ -75,18 +75,31 @@ def time_select_update(bandit, X) -> tuple[float, float]:
     return statistics.median(sel) * 1e6, statistics.median(upd) * 1e6
 
 
-def session_wall(args: list[str], repeats: int) -> list[float]:
+def session_wall(args: list[str], repeats: int) -> tuple[list[float], list[float]]:
+    """Wall seconds of `exorun` processes, and for background tracking how long after each
+    exit its detached sync finished (waited for, so it never overlaps the next measurement)."""
     exe = [sys.executable, "-m", "exorun.cli"]
-    out = []
+    walls, sync_after = [], []
     with tempfile.TemporaryDirectory() as tmp:
         env = {**os.environ, "PYTHONWARNINGS": "ignore"}
         uri = [f"tracking.uri=sqlite:///{tmp}/mlflow.db"] if "tracking=none" not in args else []
-        subprocess.run([*exe, *uri, "track.laps=1"], cwd=tmp, env=env, capture_output=True, check=True)
+        warmup = [*exe, *uri, "track.laps=1", "tracking.mode=foreground"] if uri else [*exe, "track.laps=1", *args]
+        subprocess.run(warmup, cwd=tmp, env=env, capture_output=True, check=True)
         for _ in range(repeats):  # database already created above: measure steady state
             t0 = time.perf_counter()
-            subprocess.run([*exe, *uri, "ui.progress=false", *args], cwd=tmp, env=env, capture_output=True, check=True)
-            out.append(time.perf_counter() - t0)
-    return out
+            out = subprocess.run(
+                [*exe, *uri, "ui.progress=false", *args], cwd=tmp, env=env, capture_output=True, check=True, text=True
+            ).stdout
+            t_exit = time.perf_counter()
+            walls.append(t_exit - t0)
+            run_dir = Path(out.split("run directory:")[1].split()[0])
+            if (run_dir / "mlflow.json").exists():
+                while not (run_dir / "mlflow_sync.json").exists():  # background: wait for the sync
+                    if time.perf_counter() - t_exit > 60:
+                        raise RuntimeError(f"background MLflow sync of {run_dir} did not finish")
+                    time.sleep(0.01)
+                sync_after.append(time.perf_counter() - t_exit)
+    return walls, sync_after
 
 
 def main() -> None:
@@ -114,14 +127,18 @@ def main() -> None:
     print(f"  batch refit from 2,000 interactions       : {statistics.median(fit_times) * 1e3:8.3f} ms (target ≤ 1 ms)")
 
     repeats = 5
-    on = session_wall([], repeats)
-    off = session_wall(["tracking=none"], repeats)
-    m_on, m_off = statistics.median(on), statistics.median(off)
-    share = (m_on - m_off) / m_on
+    off, _ = session_wall(["tracking=none"], repeats)
+    on, sync_after = session_wall([], repeats)
+    fg, _ = session_wall(["tracking.mode=foreground"], repeats)
+    m_off, m_on, m_fg = statistics.median(off), statistics.median(on), statistics.median(fg)
     print(f"\ndefault session (p1, F3, 2 laps × 5 tasks, hardware=sim), median of {repeats} processes")
     print(f"  MLflow off (tracking=none)                : {m_off:6.2f} s   (baseline)")
-    print(f"  MLflow on (SQLite, warm database)         : {m_on:6.2f} s   ratio {m_on / m_off:.2f}× (target ≤ 10 s)")
-    print(f"  MLflow share of the session wall time     : {share:6.1%}       (target ≤ 25 %)")
+    print(f"  MLflow on, default (tracking.mode=auto →  : {m_on:6.2f} s   ratio {m_on / m_off:.2f}× (target ≤ 10 s)")
+    print("    background: logged by a detached exorun-sync after the session)")
+    print(f"  MLflow share of the session wall time     : {(m_on - m_off) / m_on:6.1%}       (target ≤ 25 %)")
+    print(f"    run complete in MLflow after exit       : {statistics.median(sync_after):6.2f} s   (median)")
+    print(f"  MLflow on, tracking.mode=foreground       : {m_fg:6.2f} s   ratio {m_fg / m_off:.2f}×")
+    print(f"    its MLflow share (import ≈1.2 s a process): {(m_fg - m_off) / m_fg:6.1%}")
 
 
 if __name__ == "__main__":

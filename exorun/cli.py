@@ -18,7 +18,6 @@ from exorun.config import validate
 from exorun.errors import ConfigError, ExorunError
 from exorun.factory import build_components, session_spec
 from exorun.protocol.session import Session
-from exorun.tracking.mlflow_tracker import prefetch_mlflow
 from exorun.ui import SessionProgress
 
 
@@ -60,7 +59,8 @@ def load_resumed_config(run_dir: Path) -> DictConfig:
     return cfg  # type: ignore[return-value]
 
 
-def run_session(cfg: DictConfig, run_dir: Path, launch_dir: Path, show_progress: bool) -> dict:
+def run_session(cfg: DictConfig, run_dir: Path, launch_dir: Path, show_progress: bool) -> tuple[dict, str | None]:
+    """The session's summary and a line saying where it is tracked (None without tracking)."""
     validate(cfg)
     parts = build_components(cfg, run_dir, launch_dir)
     check = getattr(parts.interpreter, "check", None)
@@ -76,13 +76,12 @@ def run_session(cfg: DictConfig, run_dir: Path, launch_dir: Path, show_progress:
         listeners = [progress, parts.participant] if human else [progress]
         session = Session(spec, parts, run_dir, listeners=listeners)
         result = session.run()
-    return result.summary
+    describe = getattr(parts.tracker, "describe", None)
+    return result.summary, describe() if describe else None
 
 
 def main() -> None:
-    """Console entry point: start importing mlflow while Hydra composes the config."""
-    if not any(arg.replace(" ", "") == "tracking=none" for arg in sys.argv[1:]):
-        prefetch_mlflow()
+    """Console entry point."""
     hydra_main()
 
 
@@ -106,7 +105,7 @@ def run_job(cfg: DictConfig) -> dict | None:
             run_dir = Path(hc.runtime.output_dir)
         if cfg.get("study") is not None:
             return _run_study(cfg, run_dir, launch_dir, list(hc.overrides.task), multirun)
-        summary = run_session(cfg, run_dir, launch_dir, bool(cfg.ui.progress) and not multirun)
+        summary, tracking_line = run_session(cfg, run_dir, launch_dir, bool(cfg.ui.progress) and not multirun)
     except ExorunError as exc:
         err_console.print(f"[bold red]exorun: {type(exc).__name__}:[/] {exc}")
         if "run_dir" in locals() and (run_dir / "session.json").exists() and not (run_dir / "summary.json").exists():
@@ -132,6 +131,8 @@ def run_job(cfg: DictConfig) -> dict | None:
     title = f"{summary['participant']} · {summary['framework']} · seed {summary['seed']} · {who}"
     console.print(lap_table(summary, title))
     console.print(f"run directory: {run_dir}", soft_wrap=True)
+    if tracking_line:
+        console.print(tracking_line, soft_wrap=True)
     return summary
 
 

@@ -26,6 +26,7 @@ KINDS = {
     "asr.kind": ("text", "whisper"),
     "tracking.kind": ("mlflow", "none"),
 }
+TRACKING_MODES = ("auto", "foreground", "background")
 
 
 def _get(cfg: DictConfig, key: str) -> Any:
@@ -102,6 +103,8 @@ def validate(cfg: DictConfig) -> None:
     for field in context:
         if field not in CONTEXT_FIELDS:
             raise ConfigError(f"`bandit.context` has {field!r}; allowed fields: {', '.join(CONTEXT_FIELDS)}.")
+    if cfg.tracking.kind == "mlflow" and "mode" in cfg.tracking:  # runs from before the key existed resume
+        _choice(cfg, "tracking.mode", TRACKING_MODES)
     # framework
     _int(cfg, "framework.max_iterations", 1, 100)
     _choice(cfg, "framework.learn_from", ("own", "all"))

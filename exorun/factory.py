@@ -25,6 +25,7 @@ from exorun.perception.camera import DirectorySource, FrameSource, ImageFileSour
 from exorun.protocol.session import Components, SessionSpec, TaskSpec
 from exorun.tracking.mlflow_tracker import MlflowTracker, NullTracker
 from exorun.tracking.store import ParticipantStore
+from exorun.tracking.sync import BackgroundTracker
 from exorun.types import Params
 
 
@@ -227,7 +228,8 @@ def build_camera(cfg: DictConfig, world: SimWorld) -> FrameSource:
     return NoCamera()
 
 
-def build_tracker(cfg: DictConfig, run_dir: Path, launch_dir: Path, parent: Any = None) -> Any:
+def build_tracker(cfg: DictConfig, run_dir: Path, launch_dir: Path, parent: Any = None, live: bool = False) -> Any:
+    """`live`: the study's parent run, whose children log into it as they go."""
     t = cfg.tracking
     if t.kind == "none":
         return NullTracker()
@@ -237,15 +239,38 @@ def build_tracker(cfg: DictConfig, run_dir: Path, launch_dir: Path, parent: Any 
         "seed": str(cfg.seed),
         "participant_kind": str(cfg.user.kind),
     }
+    uri = resolve_uri(str(t.uri), launch_dir)
+    if tracking_mode(cfg, live or parent is not None) == "background":
+        return BackgroundTracker(uri, str(t.experiment), run_dir, tags, run_dir.name, launch_dir)
     return MlflowTracker(
-        resolve_uri(str(t.uri), launch_dir),
+        uri,
         str(t.experiment),
         cfg,
         run_dir,
         tags,
         run_name=run_dir.name,
         parent=parent if isinstance(parent, MlflowTracker) else None,
+        launch_dir=None if live else launch_dir,
     )
+
+
+def tracking_mode(cfg: DictConfig, in_study: bool) -> str:
+    """`auto`: background for one simulated session, where importing mlflow would be most of
+    the wall time; foreground (live, in-process) where that import is amortised over many
+    sessions (sweep jobs, studies) or negligible and live metrics matter (a real participant)."""
+    mode = str(cfg.tracking.get("mode", "auto"))
+    if mode != "auto":
+        return mode
+    if in_study or cfg.participant.kind == "human" or _in_multirun():
+        return "foreground"
+    return "background"
+
+
+def _in_multirun() -> bool:
+    from hydra.core.hydra_config import HydraConfig
+    from hydra.types import RunMode
+
+    return HydraConfig.initialized() and HydraConfig.get().mode == RunMode.MULTIRUN
 
 
 def resolve_uri(uri: str, launch_dir: Path) -> str:

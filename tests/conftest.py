@@ -41,9 +41,12 @@ def run_session(tmp_path):
     return _run
 
 
-def exorun_cmd() -> list[str]:
-    exe = shutil.which("exorun")
-    return [exe] if exe else [sys.executable, "-m", "exorun.cli"]
+def exorun_cmd(script: str = "exorun") -> list[str]:
+    """The installed console script, or its module when only the source tree is importable."""
+    exe = shutil.which(script)
+    if exe:
+        return [exe]
+    return [sys.executable, "-m", {"exorun": "exorun.cli", "exorun-sync": "exorun.tracking.sync"}[script]]
 
 
 @pytest.fixture

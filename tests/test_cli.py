@@ -3,11 +3,14 @@
 import json
 import os
 import signal
+import subprocess
+import time
 from pathlib import Path
 
 import pytest
 
 from exorun.tracking.jsonl import read_jsonl
+from tests.conftest import exorun_cmd
 
 VOLATILE = ("timestamp", "session_id", "record_id", "latency_s")
 
@@ -21,20 +24,36 @@ def _run_dir(stdout: str) -> Path:
     return Path(line.split(":", 1)[1].strip())
 
 
+def _wait_for_sync(run_dir: Path, timeout_s: float = 90) -> dict:
+    deadline = time.monotonic() + timeout_s
+    while not (run_dir / "mlflow_sync.json").exists():
+        assert time.monotonic() < deadline, (run_dir / "mlflow_sync.log").read_text()
+        time.sleep(0.05)
+    return json.loads((run_dir / "mlflow_sync.json").read_text())
+
+
+def _mlflow_runs(uri: str):
+    from mlflow import MlflowClient
+
+    client = MlflowClient(tracking_uri=uri)
+    exp = client.get_experiment_by_name("exorun")
+    return client, client.search_runs([exp.experiment_id])
+
+
 def test_default_session_end_to_end_with_mlflow(cli, tmp_path):
-    proc = cli("user=p3", f"tracking.uri=sqlite:///{tmp_path}/ml.db")
+    uri = f"sqlite:///{tmp_path}/ml.db"
+    proc = cli("user=p3", f"tracking.uri={uri}")
     assert "lap" in proc.stdout and "one-shot" in proc.stdout
+    assert "MLflow: logging this run in the background" in proc.stdout
     run_dir = _run_dir(proc.stdout)
     assert run_dir.is_relative_to(tmp_path / "outputs")
     records = read_jsonl(run_dir / "interactions.jsonl")
     summary = json.loads((run_dir / "summary.json").read_text())
     assert summary["participant"] == "p3" and summary["interactions"] == len(records)
 
-    from mlflow import MlflowClient
-
-    client = MlflowClient(tracking_uri=f"sqlite:///{tmp_path}/ml.db")
-    exp = client.get_experiment_by_name("exorun")
-    (run,) = client.search_runs([exp.experiment_id])
+    done = _wait_for_sync(run_dir)  # the detached exorun-sync the session started at its end
+    client, (run,) = _mlflow_runs(uri)
+    assert done["run_id"] == run.info.run_id and done["iterations"] == len(records)
     assert run.info.status == "FINISHED"
     assert run.data.tags["participant"] == "p3" and run.data.tags["framework"] == "f3"
     assert run.data.tags["seed"] == "0" and "git_commit" in run.data.tags
@@ -45,6 +64,57 @@ def test_default_session_end_to_end_with_mlflow(cli, tmp_path):
     assert run.data.metrics["lap_episodes"] == summary["laps"]["lap_2"]["episodes"]
     artifacts = {a.path for a in client.list_artifacts(run.info.run_id)}
     assert {"config.yaml", "interactions.jsonl", "summary.json"} <= artifacts
+
+
+def test_foreground_and_background_log_the_same_run(cli, tmp_path):
+    uri = f"sqlite:///{tmp_path}/ml.db"
+    cli("user=p2", "track.laps=1", f"tracking.uri={uri}", "tracking.mode=foreground", "hydra.run.dir=fg")
+    assert (tmp_path / "fg" / "mlflow_sync.json").exists()  # logged live, complete before the process exited
+    cli("user=p2", "track.laps=1", f"tracking.uri={uri}", "tracking.mode=background", "hydra.run.dir=bg")
+    _wait_for_sync(tmp_path / "bg")
+    client, runs = _mlflow_runs(uri)
+
+    def content(run):
+        run_id = run.info.run_id
+        history = {k: [(m.step, m.value) for m in client.get_metric_history(run_id, k)] for k in run.data.metrics}
+        history["interpreter_latency_s"] = len(history["interpreter_latency_s"])  # timing differs run to run
+        tags = {k: v for k, v in run.data.tags.items() if not k.startswith("mlflow.") and k != "session_id"}
+        params = {k: v for k, v in run.data.params.items() if k != "tracking.mode"}  # the one override that differs
+        return run.info.status, tags, params, {k: sorted(v) if isinstance(v, list) else v for k, v in history.items()}
+
+    by_name = {r.info.run_name: r for r in runs}
+    assert content(by_name["fg"]) == content(by_name["bg"])
+
+
+def test_exorun_sync_logs_a_killed_run_and_the_resume_completes_it(cli, tmp_path):
+    uri = f"sqlite:///{tmp_path}/ml.db"
+    args = ("user=p1", "track.laps=1", f"tracking.uri={uri}", "tracking.mode=background", "hydra.run.dir=k")
+    proc = cli(*args, "debug.sigkill_after_records=6", check=False)
+    assert proc.returncode == -signal.SIGKILL
+    run_dir = tmp_path / "k"
+    assert json.loads((run_dir / "mlflow.json").read_text())["status"] == "RUNNING"
+    assert not (run_dir / "mlflow_sync.json").exists()  # a SIGKILL leaves no time to start the sync
+
+    sync = subprocess.run([*exorun_cmd("exorun-sync"), str(tmp_path)], capture_output=True, text=True, timeout=120)
+    assert sync.returncode == 0, sync.stderr
+    client, (run,) = _mlflow_runs(uri)
+    assert run.info.status == "KILLED" and len(client.get_metric_history(run.info.run_id, "likert")) == 6
+
+    cli(f"resume={run_dir}")
+    done = _wait_for_sync(run_dir)
+    records = read_jsonl(run_dir / "interactions.jsonl")
+    client, (again,) = _mlflow_runs(uri)  # the same run, completed: nothing lost, nothing twice
+    assert again.info.run_id == run.info.run_id == done["run_id"] and again.info.status == "FINISHED"
+    likert = sorted(client.get_metric_history(run.info.run_id, "likert"), key=lambda m: m.step)
+    assert [(m.step, m.value) for m in likert] == [(i + 1, r["likert"]) for i, r in enumerate(records)]
+    assert len(client.get_metric_history(run.info.run_id, "lap_episodes")) == 1
+
+    nothing = subprocess.run([*exorun_cmd("exorun-sync"), str(tmp_path)], capture_output=True, text=True)
+    assert nothing.returncode == 2 and "nothing to sync" in nothing.stderr  # every run is synced
+    resync = subprocess.run([*exorun_cmd("exorun-sync"), str(run_dir)], capture_output=True, text=True, timeout=120)
+    assert resync.returncode == 0, resync.stderr  # idempotent: a synced run synced again adds nothing
+    assert len(client.get_metric_history(run.info.run_id, "likert")) == len(records)
+    assert len(client.get_metric_history(run.info.run_id, "lap_episodes")) == 1
 
 
 def test_bad_override_is_one_paragraph_and_writes_no_state(cli, tmp_path):

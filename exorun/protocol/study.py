@@ -227,7 +227,7 @@ def _optimum(plan: Sequence[PlannedSession], configs: Sequence[DictConfig], fw: 
 def _parent_tracker(cfg: DictConfig, study_dir: Path, launch_dir: Path) -> Any:
     from exorun.tracking.mlflow_tracker import MlflowTracker, NullTracker
 
-    tracker = build_tracker(cfg, study_dir, launch_dir)
+    tracker = build_tracker(cfg, study_dir, launch_dir, live=True)
     if isinstance(tracker, NullTracker):
         return tracker
     tracker.tags = {"study": str(cfg.study.name), "seed": str(cfg.seed), "kind": "study"}

@@ -25,8 +25,8 @@ _prefetch: threading.Thread | None = None
 
 def prefetch_mlflow() -> None:
     """Start importing mlflow (≈1.2 s with its SQLite store) on a background thread now, so
-    it overlaps config composition; every later mlflow import waits for this one (two threads
-    importing mlflow at once can see a half-initialised module)."""
+    it overlaps building the session; every later mlflow import waits for this one (two
+    threads importing mlflow at once can see a half-initialised module)."""
     global _prefetch
     if _prefetch is None:
         _prefetch = threading.Thread(target=_import_mlflow, name="exorun-mlflow-import", daemon=True)
@@ -87,6 +87,7 @@ class MlflowTracker:
         tags: Mapping[str, str],
         run_name: str,
         parent: MlflowTracker | None = None,
+        launch_dir: Path | None = None,
         artifacts: tuple[str, ...] = (
             "config.yaml",
             "interactions.jsonl",
@@ -104,6 +105,7 @@ class MlflowTracker:
         self.run_name = run_name
         self.params = flatten(OmegaConf.to_container(cfg, resolve=True))  # type: ignore[arg-type]
         self.parent = parent
+        self.launch_dir = launch_dir
         self.artifacts = artifacts
         self.run_id: str | None = None
         self.started = threading.Event()
@@ -111,11 +113,13 @@ class MlflowTracker:
         self._pending: list[tuple[str, float, int, int]] = []
         self._queue: queue.Queue[Callable[[], None] | None] = queue.Queue()
         self._client: Any = None
+        prefetch_mlflow()
         self._worker = threading.Thread(target=self._work, name="exorun-mlflow", daemon=True)
         self._worker.start()
 
     # -- session side: enqueue only -----------------------------------------------------
     def start(self, session_id: str, resumed: bool = False) -> None:
+        self._write_manifest(session_id, "RUNNING")
         self._queue.put(lambda: self._start(session_id, resumed))
 
     def catch_up(self, records: list[dict[str, Any]]) -> None:
@@ -133,24 +137,60 @@ class MlflowTracker:
         ):
             self._pending.append((key, float(value), ts, step))
 
-    def log_lap(self, lap: int, metrics: Mapping[str, Any]) -> None:
+    def log_lap(self, lap: int, metrics: Mapping[str, Any], once: bool = False) -> None:
+        """`once`: skip a lap the run already has (re-syncing a run from its files)."""
         ts = int(time.time() * 1000)
-        for key, value in metrics.items():
-            if value is not None:
-                self._pending.append((f"lap_{key}", float(value), ts, lap))
+        batch = [(f"lap_{key}", float(value), ts, lap) for key, value in metrics.items() if value is not None]
+        if once:
+            self._send_pending()
+            self._queue.put(lambda: self._log_lap_once(lap, batch))
+            return
+        self._pending.extend(batch)
         self._send_pending()
 
-    def finish(self, status: str, summary: dict[str, Any] | None = None, timeout_s: float = 60.0) -> None:
+    def finish(
+        self, status: str, summary: dict[str, Any] | None = None, timeout_s: float = 60.0, warn: bool = True
+    ) -> None:
         self._send_pending()
+        self._write_manifest(None, status)
         self._queue.put(lambda: self._finish(status))
         self._queue.put(None)
         self._worker.join(timeout_s)
-        if self.error is not None:
+        if self.error is None and self.launch_dir is not None and not self._worker.is_alive():
+            from exorun.tracking.jsonl import iter_jsonl
+            from exorun.tracking.sync import mark_synced
+
+            iterations = sum(1 for _ in iter_jsonl(self.run_dir / "interactions.jsonl"))
+            mark_synced(self.run_dir, self.run_id, status, self.uri, iterations)
+        if self.error is not None and warn:
             warnings.warn(
                 f"MLflow logging failed ({self.error}); the run's records are complete on disk in "
-                f"{self.run_dir} and can be re-logged.",
+                f"{self.run_dir}: log them again with `exorun-sync {self.run_dir}`.",
                 stacklevel=2,
             )
+
+    def describe(self) -> str:
+        return f"MLflow: run {self.run_id} in {self.uri}" if self.error is None else "MLflow: logging failed"
+
+    def _write_manifest(self, session_id: str | None, status: str) -> None:
+        """What `exorun-sync` needs to log this run again from its files (sessions only)."""
+        if self.launch_dir is None:
+            return
+        from exorun.tracking.sync import write_manifest
+
+        if session_id is not None:
+            self.tags["session_id"] = session_id
+        write_manifest(
+            self.run_dir,
+            {
+                "uri": self.uri,
+                "experiment": self.experiment,
+                "run_name": self.run_name,
+                "tags": self.tags,
+                "launch_dir": str(self.launch_dir),
+                "status": status,
+            },
+        )
 
     def _send_pending(self) -> None:
         batch, self._pending = self._pending, []
@@ -193,15 +233,16 @@ class MlflowTracker:
             self.started.set()
 
     def _create_or_reopen(self, session_id: str, resumed: bool) -> None:
+        client = self._client_()  # first: it waits for the prefetching import
         from mlflow.entities import Param
 
-        client = self._client_()
         id_file = self.run_dir / "mlflow_run_id"
         if resumed and id_file.exists():
             self.run_id = id_file.read_text().strip()
             client.update_run(self.run_id, status="RUNNING")
             return
-        tags = {**self.tags, "session_id": session_id, "git_commit": git_commit(Path.cwd())}
+        tags = {**self.tags, "session_id": session_id}
+        tags.setdefault("git_commit", git_commit(Path.cwd()))
         if self.parent is not None:
             self.parent.started.wait(120)
             if self.parent.run_id:
@@ -221,11 +262,16 @@ class MlflowTracker:
         self._log_metrics(batch)
 
     def _log_metrics(self, batch: list[tuple[str, float, int, int]]) -> None:
+        self._client_()  # first: it waits for the prefetching import
         from mlflow.entities import Metric
 
         metrics = [Metric(k, v, ts, step) for k, v, ts, step in batch]
         for i in range(0, len(metrics), 1000):
             self._client_().log_batch(self.run_id, metrics=metrics[i : i + 1000])
+
+    def _log_lap_once(self, lap: int, batch: list[tuple[str, float, int, int]]) -> None:
+        if batch and lap not in {m.step for m in self._client_().get_metric_history(self.run_id, batch[0][0])}:
+            self._log_metrics(batch)
 
     def _finish(self, status: str) -> None:
         client = self._client_()
