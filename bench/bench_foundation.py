@@ -99,6 +99,10 @@ def session_wall(args: list[str], repeats: int) -> tuple[list[float], list[float
                         raise RuntimeError(f"background MLflow sync of {run_dir} did not finish")
                     time.sleep(0.01)
                 sync_after.append(time.perf_counter() - t_exit)
+                if "(pid " in out:  # and for its process to exit, so it cannot overlap the next run
+                    pid = out.split("(pid ")[1].split(")")[0]
+                    while Path(f"/proc/{pid}").exists():
+                        time.sleep(0.01)
     return walls, sync_after
 
 
@@ -133,12 +137,12 @@ def main() -> None:
     m_off, m_on, m_fg = statistics.median(off), statistics.median(on), statistics.median(fg)
     print(f"\ndefault session (p1, F3, 2 laps × 5 tasks, hardware=sim), median of {repeats} processes")
     print(f"  MLflow off (tracking=none)                : {m_off:6.2f} s   (baseline)")
-    print(f"  MLflow on, default (tracking.mode=auto →  : {m_on:6.2f} s   ratio {m_on / m_off:.2f}× (target ≤ 10 s)")
-    print("    background: logged by a detached exorun-sync after the session)")
+    print(f"  MLflow on, default tracking.mode=auto     : {m_on:6.2f} s   ratio {m_on / m_off:.2f}× (target ≤ 10 s)")
+    print("    (→ background: a detached exorun-sync logs the run once the session has ended)")
     print(f"  MLflow share of the session wall time     : {(m_on - m_off) / m_on:6.1%}       (target ≤ 25 %)")
     print(f"    run complete in MLflow after exit       : {statistics.median(sync_after):6.2f} s   (median)")
     print(f"  MLflow on, tracking.mode=foreground       : {m_fg:6.2f} s   ratio {m_fg / m_off:.2f}×")
-    print(f"    its MLflow share (import ≈1.2 s a process): {(m_fg - m_off) / m_fg:6.1%}")
+    print(f"    its MLflow share (≈1.2 s import a process): {(m_fg - m_off) / m_fg:6.1%}")
 
 
 if __name__ == "__main__":
