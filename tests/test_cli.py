@@ -110,7 +110,10 @@ def test_exorun_sync_logs_a_killed_run_and_the_resume_completes_it(cli, tmp_path
     assert len(client.get_metric_history(run.info.run_id, "lap_episodes")) == 1
 
     nothing = subprocess.run([*exorun_cmd("exorun-sync"), str(tmp_path)], capture_output=True, text=True)
-    assert nothing.returncode == 2 and "nothing to sync" in nothing.stderr  # every run is synced
+    assert nothing.returncode == 0 and "already in MLflow" in nothing.stdout
+    (tmp_path / "empty").mkdir()
+    wrong = subprocess.run([*exorun_cmd("exorun-sync"), str(tmp_path / "empty")], capture_output=True, text=True)
+    assert wrong.returncode == 2 and "no exorun run" in wrong.stderr and "Traceback" not in wrong.stderr
     resync = subprocess.run([*exorun_cmd("exorun-sync"), str(run_dir)], capture_output=True, text=True, timeout=120)
     assert resync.returncode == 0, resync.stderr  # idempotent: a synced run synced again adds nothing
     assert len(client.get_metric_history(run.info.run_id, "likert")) == len(records)

@@ -195,15 +195,21 @@ def main(argv: list[str] | None = None) -> int:
         if not path.is_dir():
             print(f"exorun-sync: {path} is not a directory", file=sys.stderr)
             return 2
-        runs.extend([path] if (path / MANIFEST).exists() else pending_runs(path))
+        if (path / MANIFEST).exists():
+            runs.append(path)
+        elif not any(path.rglob(MANIFEST)):
+            print(f"exorun-sync: no exorun run with MLflow tracking under {path}", file=sys.stderr)
+            return 2
+        else:
+            runs.extend(pending_runs(path))
     if not runs:
-        print(f"exorun-sync: nothing to sync under {', '.join(map(str, args.paths))}", file=sys.stderr)
-        return 2
+        print(f"every run under {', '.join(map(str, args.paths))} is already in MLflow")
+        return 0
     failed = 0
     for run_dir in runs:
         try:
             done = sync_run(run_dir.resolve(), args.uri)
-        except (ExorunError, RuntimeError, OSError) as exc:
+        except (ExorunError, RuntimeError, OSError, ValueError) as exc:  # ValueError: a corrupt JSON file
             failed += 1
             print(f"exorun-sync: {run_dir}: {exc}", file=sys.stderr)
             continue
