@@ -197,3 +197,35 @@ def test_runs_from_any_directory(cli, tmp_path):
     os.chdir(sub)
     proc = cli("tracking=none", "track.laps=1")
     assert proc.returncode == 0
+
+
+def test_a_failed_session_is_logged_in_the_background_as_failed(make_cfg, tmp_path):
+    from omegaconf import OmegaConf
+
+    from exorun.factory import build_components, session_spec
+    from exorun.protocol.session import Session
+    from exorun.tracking.sync import BackgroundTracker
+
+    uri = f"sqlite:///{tmp_path}/ml.db"
+    cfg = make_cfg("tracking=mlflow", f"tracking.uri={uri}", "tracking.mode=background", "track.laps=1")
+    run_dir = tmp_path / "r"
+    run_dir.mkdir()
+    OmegaConf.save(cfg, run_dir / "config.yaml", resolve=True)
+    parts = build_components(cfg, run_dir, tmp_path)
+    assert isinstance(parts.tracker, BackgroundTracker)
+    interpret, calls = parts.interpreter.interpret, []
+
+    def crash_on_the_fifth(*a, **k):
+        calls.append(1)
+        if len(calls) == 5:
+            raise RuntimeError("interpreter crashed")
+        return interpret(*a, **k)
+
+    parts.interpreter.interpret = crash_on_the_fifth
+    with pytest.raises(RuntimeError):
+        Session(session_spec(cfg), parts, run_dir, []).run()
+    assert parts.tracker.pid is not None  # the sync was started on the way out
+    done = _wait_for_sync(run_dir)
+    client, (run,) = _mlflow_runs(uri)
+    assert done["status"] == run.info.status == "FAILED" and done["iterations"] == 4
+    assert len(client.get_metric_history(run.info.run_id, "likert")) == 4
