@@ -165,10 +165,6 @@ class SweepCallback(Callback):
 def prepare_experiment(uri: str, name: str) -> None:
     from mlflow import MlflowClient
 
-    client = MlflowClient(tracking_uri=uri)
-    if client.get_experiment_by_name(name) is None:
-        try:
-            client.create_experiment(name)
-        except Exception:
-            if client.get_experiment_by_name(name) is None:
-                raise
+    from exorun.tracking.mlflow_tracker import experiment_id
+
+    experiment_id(MlflowClient(tracking_uri=uri), uri, name)

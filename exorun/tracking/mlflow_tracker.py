@@ -74,6 +74,23 @@ def git_commit(*dirs: Path) -> str:
     return "unknown"
 
 
+def experiment_id(client: Any, uri: str, name: str) -> str:
+    """The experiment's id, creating it if needed. On a SQLite store its artifacts go beside
+    the database (outputs/mlartifacts), not into ./mlruns of whatever directory exorun ran in."""
+    exp = client.get_experiment_by_name(name)
+    if exp is not None:
+        return exp.experiment_id
+    prefix = "sqlite:///"
+    location = str(Path(uri[len(prefix) :]).parent / "mlartifacts") if uri.startswith(prefix) else None
+    try:
+        return client.create_experiment(name, artifact_location=location)
+    except Exception:  # another job created it first (sweeps): use theirs
+        exp = client.get_experiment_by_name(name)
+        if exp is None:
+            raise
+        return exp.experiment_id
+
+
 class MlflowTracker:
     """Every MLflow call runs on one worker thread, in order, so the session never waits on
     the tracking backend (import ≈0.7 s, SQLite commits, HTTP); `finish` drains the queue."""
@@ -217,15 +234,6 @@ class MlflowTracker:
             self._client = MlflowClient(tracking_uri=self.uri)
         return self._client
 
-    def _experiment_id(self, client: Any) -> str:
-        exp = client.get_experiment_by_name(self.experiment)
-        if exp is not None:
-            return exp.experiment_id
-        try:
-            return client.create_experiment(self.experiment)
-        except Exception:  # another job created it first (sweeps): use theirs
-            return client.get_experiment_by_name(self.experiment).experiment_id
-
     def _start(self, session_id: str, resumed: bool) -> None:
         try:
             self._create_or_reopen(session_id, resumed)
@@ -247,7 +255,7 @@ class MlflowTracker:
             self.parent.started.wait(120)
             if self.parent.run_id:
                 tags["mlflow.parentRunId"] = self.parent.run_id
-        run = client.create_run(self._experiment_id(client), run_name=self.run_name, tags=tags)
+        run = client.create_run(experiment_id(client, self.uri, self.experiment), run_name=self.run_name, tags=tags)
         self.run_id = run.info.run_id
         id_file.write_text(self.run_id)
         params = [Param(k, v[:6000]) for k, v in self.params.items()]
