@@ -23,7 +23,7 @@ from exorun.participants.world import Body, SimWorld
 from exorun.perception.asr import TextSpeech
 from exorun.perception.camera import DirectorySource, FrameSource, ImageFileSource, NoCamera, SimCamera
 from exorun.protocol.session import Components, SessionSpec, TaskSpec
-from exorun.tracking.mlflow_tracker import MlflowTracker, NullTracker
+from exorun.tracking.mlflow_tracker import SQLITE_PREFIX, MlflowTracker, NullTracker
 from exorun.tracking.store import ParticipantStore
 from exorun.tracking.sync import BackgroundTracker
 from exorun.types import Params
@@ -275,7 +275,7 @@ def _in_multirun() -> bool:
 
 def resolve_uri(uri: str, launch_dir: Path) -> str:
     """A relative sqlite path is relative to where exorun was launched."""
-    prefix = "sqlite:///"
+    prefix = SQLITE_PREFIX
     if uri.startswith(prefix) and not uri.startswith(prefix + "/"):
         path = (launch_dir / uri[len(prefix) :]).resolve()
         path.parent.mkdir(parents=True, exist_ok=True)

@@ -74,14 +74,22 @@ def git_commit(*dirs: Path) -> str:
     return "unknown"
 
 
+SQLITE_PREFIX = "sqlite:///"
+
+
+def sqlite_path(uri: str) -> Path | None:
+    """The database file of a `sqlite:///` tracking URI (None for any other backend)."""
+    return Path(uri[len(SQLITE_PREFIX) :]) if uri.startswith(SQLITE_PREFIX) else None
+
+
 def experiment_id(client: Any, uri: str, name: str) -> str:
     """The experiment's id, creating it if needed. On a SQLite store its artifacts go beside
     the database (outputs/mlartifacts), not into ./mlruns of whatever directory exorun ran in."""
     exp = client.get_experiment_by_name(name)
     if exp is not None:
         return exp.experiment_id
-    prefix = "sqlite:///"
-    location = str(Path(uri[len(prefix) :]).parent / "mlartifacts") if uri.startswith(prefix) else None
+    db = sqlite_path(uri)
+    location = str(db.parent / "mlartifacts") if db is not None else None
     try:
         return client.create_experiment(name, artifact_location=location)
     except Exception:  # another job created it first (sweeps): use theirs
@@ -187,7 +195,9 @@ class MlflowTracker:
             )
 
     def describe(self) -> str:
-        return f"MLflow: run {self.run_id} in {self.uri}" if self.error is None else "MLflow: logging failed"
+        if self.error is not None or self.run_id is None:
+            return f"MLflow: logging failed; log the run with `exorun-sync {self.run_dir}`"
+        return f"MLflow: run {self.run_id} in {self.uri}"
 
     def _write_manifest(self, session_id: str | None, status: str) -> None:
         """What `exorun-sync` needs to log this run again from its files (sessions only)."""
@@ -197,17 +207,7 @@ class MlflowTracker:
 
         if session_id is not None:
             self.tags["session_id"] = session_id
-        write_manifest(
-            self.run_dir,
-            {
-                "uri": self.uri,
-                "experiment": self.experiment,
-                "run_name": self.run_name,
-                "tags": self.tags,
-                "launch_dir": str(self.launch_dir),
-                "status": status,
-            },
-        )
+        write_manifest(self, status)
 
     def _send_pending(self) -> None:
         batch, self._pending = self._pending, []

@@ -24,22 +24,43 @@ import sys
 from collections.abc import Iterator, Mapping
 from datetime import UTC, datetime
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 from omegaconf import OmegaConf
+
+from exorun.tracking.mlflow_tracker import sqlite_path
 
 MANIFEST = "mlflow.json"
 DONE = "mlflow_sync.json"
 LOG = "mlflow_sync.log"
 
 
-def write_manifest(run_dir: Path, manifest: Mapping[str, Any]) -> None:
-    """Atomically (rename), so a sync never reads half a manifest. A run that (re)starts is
-    no longer synced."""
-    run_dir.mkdir(parents=True, exist_ok=True)
-    if manifest["status"] == "RUNNING":
-        (run_dir / DONE).unlink(missing_ok=True)
-    _write_json(run_dir / MANIFEST, manifest)
+class Tracked(Protocol):
+    """What a tracker knows about its run (both `MlflowTracker` and `BackgroundTracker`)."""
+
+    run_dir: Path
+    uri: str
+    experiment: str
+    run_name: str
+    tags: dict[str, str]
+    launch_dir: Path | None
+
+
+def write_manifest(run: Tracked, status: str) -> None:
+    """`mlflow.json`: what a sync needs to log the run from its files. Written atomically
+    (rename), so a sync never reads half of it; a run that (re)starts is no longer synced."""
+    run.run_dir.mkdir(parents=True, exist_ok=True)
+    if status == "RUNNING":
+        (run.run_dir / DONE).unlink(missing_ok=True)
+    manifest = {
+        "uri": run.uri,
+        "experiment": run.experiment,
+        "run_name": run.run_name,
+        "tags": dict(run.tags),
+        "launch_dir": str(run.launch_dir),
+        "status": status,
+    }
+    _write_json(run.run_dir / MANIFEST, manifest)
 
 
 def mark_synced(run_dir: Path, run_id: str | None, status: str, uri: str, iterations: int) -> dict[str, Any]:
@@ -75,20 +96,16 @@ class BackgroundTracker:
         launch_dir: Path,
     ):
         self.run_dir = run_dir
-        self.manifest: dict[str, Any] = {
-            "uri": uri,
-            "experiment": experiment,
-            "run_name": run_name,
-            "tags": dict(tags),
-            "launch_dir": str(launch_dir),
-            "status": "RUNNING",
-        }
+        self.uri = uri
+        self.experiment = experiment
+        self.tags = dict(tags)
+        self.run_name = run_name
+        self.launch_dir: Path | None = launch_dir
         self.pid: int | None = None
 
     def start(self, session_id: str, resumed: bool = False) -> None:
-        self.manifest["tags"]["session_id"] = session_id
-        self.manifest["status"] = "RUNNING"
-        write_manifest(self.run_dir, self.manifest)
+        self.tags["session_id"] = session_id
+        write_manifest(self, "RUNNING")
 
     def catch_up(self, records: list[dict[str, Any]]) -> None: ...
     def log_iteration(self, record: dict[str, Any], step: int) -> None: ...
@@ -97,15 +114,11 @@ class BackgroundTracker:
     def finish(self, status: str, summary: dict[str, Any] | None = None) -> None:
         if self.pid is not None:
             return
-        self.manifest["status"] = status
-        write_manifest(self.run_dir, self.manifest)
+        write_manifest(self, status)
         self.pid = spawn_sync(self.run_dir)
 
     def describe(self) -> str:
-        return (
-            f"MLflow: logging this run in the background (pid {self.pid}) to {self.manifest['uri']}; "
-            f"log {self.run_dir / LOG}"
-        )
+        return f"MLflow: logging this run in the background (pid {self.pid}) to {self.uri}; log {self.run_dir / LOG}"
 
 
 def spawn_sync(run_dir: Path) -> int:
@@ -126,11 +139,11 @@ def spawn_sync(run_dir: Path) -> int:
 def store_lock(uri: str) -> Iterator[None]:
     """Serialise syncs on one SQLite file: concurrent first writers race on MLflow's schema
     creation, and later ones on the file lock."""
-    prefix = "sqlite:///"
-    if not uri.startswith(prefix):
+    db = sqlite_path(uri)
+    if db is None:
         yield
         return
-    lock_path = Path(uri[len(prefix) :]).with_suffix(".sync.lock")
+    lock_path = db.with_suffix(".sync.lock")
     lock_path.parent.mkdir(parents=True, exist_ok=True)
     with open(lock_path, "a") as fh:
         fcntl.flock(fh, fcntl.LOCK_EX)
