@@ -42,10 +42,10 @@ debug:
 
 hydra:
   run:
-    dir: ${exorun.run_dir:${resume},outputs/${now:%Y-%m-%d}/${now:%H-%M-%S-%f}_${exorun.run_name:${oc.select:study.name,null},${user.id},${framework.name}}}
+    dir: ${exorun.run_dir:${resume},outputs/${now:%Y-%m-%d}/${now:%H-%M-%S-%f}_${exorun.run_name:${oc.select:study.name,null},${oc.select:user.id,participant},${framework.name}}}
   sweep:
-    dir: outputs/multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}
-    subdir: ${hydra.job.num}_${exorun.run_name:${oc.select:study.name,null},${user.id},${framework.name}}
+    dir: outputs/multirun/${now:%Y-%m-%d}/${now:%H-%M-%S-%f}
+    subdir: ${hydra.job.num}_${exorun.run_name:${oc.select:study.name,null},${oc.select:user.id,participant},${framework.name}}
   output_subdir: ${exorun.hydra_subdir:${resume}}
   job:
     chdir: false

@@ -2,7 +2,12 @@
 
 from __future__ import annotations
 
+import contextlib
+import errno
 import importlib.util
+import os
+import re
+import shutil
 import sys
 import traceback
 from pathlib import Path
@@ -18,7 +23,14 @@ from exorun.config import validate
 from exorun.errors import ConfigError, ExorunError
 from exorun.factory import build_components, session_spec
 from exorun.protocol.session import Session
+from exorun.tracking.lock import LOCK_NAME, DirLock, LockHeld
 from exorun.ui import SessionProgress
+
+# What Hydra (and our lock) put into a run directory before exorun writes anything: a run
+# directory holding only these was made by this invocation and can be removed on rejection.
+HYDRA_LEFTOVERS = {".hydra", ".hydra-resume", "cli.log", LOCK_NAME, "config.yaml"}
+# Files that mean a directory holds an exorun run (or study) of its own.
+RUN_MARKERS = ("session.json", "interactions.jsonl", "summary.json", "sessions", "study.json")
 
 
 def config_path() -> str:
@@ -32,11 +44,14 @@ def config_path() -> str:
 
 
 OmegaConf.register_new_resolver("exorun.run_dir", lambda resume, default: resume if resume else default, replace=True)
-OmegaConf.register_new_resolver(
-    "exorun.run_name",
-    lambda study, user, framework: f"study_{study}" if study else f"{user}_{framework}",
-    replace=True,
-)
+def run_name(study: object, user: object, framework: object) -> str:
+    """The run directory's name; any character outside [A-Za-z0-9_-] becomes `_`, so a bad
+    id (rejected later by validation) can never make Hydra create a path outside outputs/."""
+    name = f"study_{study}" if study else f"{user}_{framework}"
+    return re.sub(r"[^A-Za-z0-9_-]", "_", name)[:80]
+
+
+OmegaConf.register_new_resolver("exorun.run_name", run_name, replace=True)
 # A resumed run keeps its original .hydra/ untouched; the resume invocation's goes beside it.
 OmegaConf.register_new_resolver(
     "exorun.hydra_subdir", lambda resume: ".hydra-resume" if resume else ".hydra", replace=True
@@ -53,7 +68,15 @@ def load_resumed_config(run_dir: Path) -> DictConfig:
             f"cannot resume {run_dir}: it has no config.yaml. Pass the directory of an earlier "
             "exorun session (it contains config.yaml and interactions.jsonl)."
         )
-    cfg = OmegaConf.load(path)
+    try:
+        cfg = OmegaConf.load(path)
+    except Exception as exc:  # YAML/UTF-8 errors of every kind: name the file, not the parser
+        raise ConfigError(
+            f"cannot resume {run_dir}: its config.yaml is unreadable ({type(exc).__name__}: {exc}). "
+            f"Restore it from {run_dir / '.hydra' / 'config.yaml'} or start a new run."
+        ) from None
+    if not OmegaConf.is_dict(cfg) or "user" not in cfg or "framework" not in cfg:
+        raise ConfigError(f"cannot resume {run_dir}: {path} is not an exorun session config.")
     cfg.resume = str(run_dir)
     cfg.debug.sigkill_after_records = None  # a fault injected once is not injected again
     return cfg  # type: ignore[return-value]
@@ -82,7 +105,66 @@ def run_session(cfg: DictConfig, run_dir: Path, launch_dir: Path, show_progress:
 
 def main() -> None:
     """Console entry point."""
+    # Participant data (transcripts, audio, ratings) is private: files 0600, directories 0700.
+    os.umask(0o077)
+    try:
+        check_output_overrides(sys.argv[1:], Path.cwd())
+    except ExorunError as exc:
+        err_console.print(f"[bold red]exorun: {type(exc).__name__}:[/] {exc}")
+        sys.exit(2)
     hydra_main()
+
+
+def check_output_overrides(argv: list[str], cwd: Path) -> None:
+    """Refuse an output directory given on the command line before Hydra writes into it:
+    a run directory is new (or empty), or an earlier run continued only by `resume=`."""
+    resume = any(a.startswith("resume=") and a != "resume=null" for a in argv)
+    for arg in argv:
+        for key in ("hydra.run.dir=", "hydra.sweep.dir="):
+            if not arg.startswith(key):
+                continue
+            path = Path(arg[len(key) :]).expanduser()
+            path = path if path.is_absolute() else cwd / path
+            if path.resolve() == Path(path.resolve().anchor):
+                raise ConfigError(
+                    f"`{key[:-1]}` = {arg[len(key) :]!r} is a filesystem root: pick a directory for the run."
+                )
+            if key == "hydra.run.dir=" and not resume:
+                check_fresh_run_dir(path)
+
+
+def check_fresh_run_dir(path: Path) -> None:
+    """A new run's directory must not exist, or be empty (Hydra's own files aside)."""
+    if path.exists() and not path.is_dir():
+        raise ConfigError(f"the run directory {path} is a file: pass a directory path with hydra.run.dir=.")
+    if not path.is_dir():
+        return
+    if any((path / m).exists() for m in RUN_MARKERS):
+        raise ConfigError(
+            f"{path} already holds an exorun run. Continue it with `exorun resume={path}`, "
+            "or choose a new directory; a run directory is never reused for another run."
+        )
+    foreign = [p.name for p in path.iterdir() if p.name not in HYDRA_LEFTOVERS]
+    if foreign:
+        raise ConfigError(
+            f"the run directory {path} is not empty ({', '.join(sorted(foreign)[:3])}...): "
+            "exorun writes only into a new or empty directory."
+        )
+
+
+def discard_fresh_dir(run_dir: Path, stop_at: Path) -> None:
+    """Remove a run directory this invocation made but never wrote a record into (and the
+    empty date folders above it, up to `stop_at`): a rejected config leaves nothing behind."""
+    with contextlib.suppress(OSError):
+        if not run_dir.is_dir() or any(p.name not in HYDRA_LEFTOVERS for p in run_dir.iterdir()):
+            return
+        for p in run_dir.iterdir():
+            shutil.rmtree(p) if p.is_dir() else p.unlink()
+        run_dir.rmdir()
+        parent = run_dir.parent
+        while parent != stop_at and stop_at in parent.parents and not any(parent.iterdir()):
+            parent.rmdir()
+            parent = parent.parent
 
 
 def run_job(cfg: DictConfig) -> dict | None:
@@ -90,43 +172,63 @@ def run_job(cfg: DictConfig) -> dict | None:
     hc = HydraConfig.get()
     multirun = hc.mode == RunMode.MULTIRUN
     launch_dir = Path(hc.runtime.cwd)
+    resume = bool(cfg.resume)
+    run_dir = Path(str(cfg.resume)) if resume else Path(hc.runtime.output_dir)
+    if not run_dir.is_absolute():
+        run_dir = launch_dir / run_dir
+    lock = DirLock(run_dir, "run directory")
     try:
-        if cfg.resume:
+        if resume:
             ignored = [o for o in hc.overrides.task if not o.startswith("resume=")]
             if ignored:
                 err_console.print(
                     f"[yellow]exorun: resuming uses the run's own config; ignoring {' '.join(ignored)}[/]"
                 )
-            run_dir = Path(str(cfg.resume))
-            if not run_dir.is_absolute():
-                run_dir = launch_dir / run_dir
+            if not (run_dir / "config.yaml").exists():
+                discard_fresh_dir(run_dir, launch_dir)  # `resume=<typo>`: Hydra made it a moment ago
+                load_resumed_config(run_dir)  # raises: says what a run directory holds
+            lock.acquire()
             cfg = load_resumed_config(run_dir)
         else:
-            run_dir = Path(hc.runtime.output_dir)
+            lock.acquire()
+            check_fresh_run_dir(run_dir)
         if cfg.get("study") is not None:
             return _run_study(cfg, run_dir, launch_dir, list(hc.overrides.task), multirun)
         summary, tracking_line = run_session(cfg, run_dir, launch_dir, bool(cfg.ui.progress) and not multirun)
+    except LockHeld as exc:  # another process owns the run directory (touch nothing) or the participant
+        err_console.print(f"[bold red]exorun: {type(exc).__name__}:[/] {exc}")
+        if lock.held and not resume:
+            lock.release()
+            discard_fresh_dir(run_dir, launch_dir)
+        return _fail(multirun, 2)
     except ExorunError as exc:
         err_console.print(f"[bold red]exorun: {type(exc).__name__}:[/] {exc}")
-        if "run_dir" in locals() and (run_dir / "session.json").exists() and not (run_dir / "summary.json").exists():
-            err_console.print(f"Every finished interaction is on disk. Resume with: exorun resume={run_dir}")
-        if multirun:  # one bad job must not lose the rest of a sweep
-            return None
-        sys.exit(2)
+        lock.release()
+        if not resume:
+            discard_fresh_dir(run_dir, launch_dir)
+        if (run_dir / "session.json").exists() and not (run_dir / "summary.json").exists():
+            err_console.print(f"{_on_disk(run_dir)} Resume with: exorun resume={run_dir}")
+        return _fail(multirun, 2)
+    except OSError as exc:  # disk full, read-only, a file where a directory should be, ...
+        err_console.print(f"[bold red]exorun: {os_error_paragraph(exc, run_dir)}[/]")
+        if (run_dir / "session.json").exists():
+            err_console.print(f"{_on_disk(run_dir)} Once that is fixed, resume with: exorun resume={run_dir}")
+        else:
+            lock.release()
+            discard_fresh_dir(run_dir, launch_dir)
+        return _fail(multirun, 2)
     except Exception as exc:  # an operator gets one paragraph; the traceback goes to a file
-        log = run_dir / "error.log" if "run_dir" in locals() else launch_dir / "exorun-error.log"
-        log.parent.mkdir(parents=True, exist_ok=True)
-        log.write_text(traceback.format_exc())
+        log = _write_error_log(run_dir, launch_dir)
         err_console.print(
             f"[bold red]exorun: unexpected {type(exc).__name__}:[/] {exc}\n"
-            f"Torque was zeroed and every finished interaction is on disk. Details: {log}"
+            f"Torque was zeroed and {_on_disk(run_dir).lower()} Details: {log}"
         )
-        if multirun:
-            return None
-        sys.exit(1)
+        return _fail(multirun, 1)
     except KeyboardInterrupt:
         err_console.print(f"[bold yellow]exorun: interrupted; torque zeroed.[/] Resume with: exorun resume={run_dir}")
         sys.exit(130)
+    finally:
+        lock.release()
     who = "real participant" if cfg.participant.kind == "human" else "simulated participant"
     title = f"{summary['participant']} · {summary['framework']} · seed {summary['seed']} · {who}"
     console.print(lap_table(summary, title))
@@ -134,6 +236,55 @@ def run_job(cfg: DictConfig) -> dict | None:
     if tracking_line:
         console.print(tracking_line, soft_wrap=True)
     return summary
+
+
+def _fail(multirun: bool, code: int) -> None:
+    if multirun:  # one bad job must not lose the rest of a sweep
+        return None
+    sys.exit(code)
+
+
+def _on_disk(run_dir: Path) -> str:
+    """What is safe: the number of interactions durably recorded."""
+    path = run_dir / "interactions.jsonl"
+    try:
+        with open(path, "rb") as fh:
+            n = sum(1 for line in fh if line.endswith(b"\n"))
+    except OSError:
+        n = 0
+    if n == 0:
+        return "No interaction had been recorded yet."
+    return f"Interactions 1–{n} are on disk in {path}."
+
+
+_OS_HINTS = {
+    errno.ENOSPC: "the disk is full: free some space",
+    errno.EDQUOT: "the disk quota is exhausted: free some space",
+    errno.EROFS: "the file system is read-only: pass a writable directory with hydra.run.dir=/path",
+    errno.EACCES: "permission denied: pass a writable directory with hydra.run.dir=/path",
+    errno.EPERM: "permission denied: pass a writable directory with hydra.run.dir=/path",
+    errno.ENAMETOOLONG: "a path is too long: use a shorter id or directory",
+    errno.ENOTDIR: "a file stands where a directory is expected: move it aside",
+    errno.EEXIST: "a file stands where a directory is expected: move it aside",
+    errno.EISDIR: "a directory stands where a file is expected: move it aside",
+}
+
+
+def os_error_paragraph(exc: OSError, run_dir: Path) -> str:
+    where = exc.filename or run_dir
+    hint = _OS_HINTS.get(exc.errno or 0, "check the path and the disk")
+    return f"cannot write {where}: {exc.strerror or exc} — {hint}."
+
+
+def _write_error_log(run_dir: Path, launch_dir: Path) -> str:
+    for log in (run_dir / "error.log", launch_dir / "exorun-error.log"):
+        try:
+            log.parent.mkdir(parents=True, exist_ok=True)
+            log.write_text(traceback.format_exc())
+            return str(log)
+        except OSError:
+            continue
+    return "(no error log: the disk refused it too)"
 
 
 # Decorating a module-level function by call (not with @) keeps `exorun.cli.run_job`

@@ -3,7 +3,9 @@ is written, with a message naming the key and what is allowed."""
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping
+import math
+import re
+from collections.abc import Iterable, Iterator, Mapping
 from typing import Any
 
 from omegaconf import DictConfig, OmegaConf
@@ -27,6 +29,7 @@ KINDS = {
     "tracking.kind": ("mlflow", "none"),
 }
 TRACKING_MODES = ("auto", "foreground", "background")
+CAN_LOG_NAME = re.compile(r"[A-Za-z0-9_.-]{1,64}\.(blf|asc|log)")
 
 
 def _get(cfg: DictConfig, key: str) -> Any:
@@ -50,6 +53,8 @@ def _num(cfg: DictConfig, key: str, lo: float | None = None, hi: float | None = 
     value = _get(cfg, key)
     if isinstance(value, bool) or not isinstance(value, int | float):
         raise ConfigError(f"`{key}` must be a number, got {value!r}")
+    if not math.isfinite(value):
+        raise ConfigError(f"`{key}` = {value} is not a finite number: NaN and ±inf are never valid.")
     bad_lo = lo is not None and (value <= lo if open_lo else value < lo)
     bad_hi = hi is not None and value > hi
     if bad_lo or bad_hi:
@@ -73,12 +78,43 @@ def _range(cfg: DictConfig, key: str, limit: float, unit: str) -> tuple[float, f
     value = _get(cfg, key)
     if not (OmegaConf.is_list(value) or isinstance(value, list | tuple)) or len(value) != 2:
         raise ConfigError(f"`{key}` must be a [low, high] pair, got {value!r}")
-    lo, hi = (float(v) for v in value)
+    lo, hi = (_as_float(v, key) for v in value)
     if not (0.0 <= lo < hi <= limit):
         raise ConfigError(
             f"`{key}` = [{lo}, {hi}] is outside the safe range: it must satisfy 0 <= low < high <= {limit} {unit}."
         )
     return lo, hi
+
+
+def _as_float(value: Any, key: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        raise ConfigError(f"`{key}` holds {value!r}: every entry must be a finite number.")
+    return float(value)
+
+
+def _pair(cfg: DictConfig, key: str, lo: float, hi: float, unit: str) -> tuple[float, float]:
+    """A [min, max] pair of finite numbers with lo <= min < max <= hi."""
+    value = _get(cfg, key)
+    if not (OmegaConf.is_list(value) or isinstance(value, list | tuple)) or len(value) != 2:
+        raise ConfigError(f"`{key}` must be a [min, max] pair, got {value!r}")
+    a, b = (_as_float(v, key) for v in value)
+    if not (lo <= a < b <= hi):
+        raise ConfigError(f"`{key}` = [{a}, {b}] is out of range: it must satisfy {lo} <= min < max <= {hi} {unit}.")
+    return a, b
+
+
+def non_finite_keys(node: Any, prefix: str = "") -> Iterator[str]:
+    """Every key holding NaN or ±inf, anywhere in the config (interpolations resolved)."""
+    if isinstance(node, Mapping) or OmegaConf.is_dict(node):
+        items = node.items_ex(resolve=False) if OmegaConf.is_dict(node) else node.items()
+        for k, _ in items:
+            child = OmegaConf.select(node, str(k), throw_on_missing=False) if OmegaConf.is_dict(node) else node[k]
+            yield from non_finite_keys(child, f"{prefix}{k}.")
+    elif OmegaConf.is_list(node) or isinstance(node, list | tuple):
+        for i, child in enumerate(node):
+            yield from non_finite_keys(child, f"{prefix}{i}.")
+    elif isinstance(node, float) and not math.isfinite(node):
+        yield prefix.rstrip(".")
 
 
 def _probability(cfg: DictConfig, key: str) -> float:
@@ -87,6 +123,8 @@ def _probability(cfg: DictConfig, key: str) -> float:
 
 def validate(cfg: DictConfig) -> None:
     """Raise ConfigError on the first invalid value."""
+    for key in non_finite_keys(cfg):  # NaN/±inf are bad input everywhere, checked or not below
+        raise ConfigError(f"`{key}` is not a finite number: NaN and ±inf are never valid; pass a number.")
     for key, allowed in KINDS.items():
         _choice(cfg, key, allowed)
     _int(cfg, "seed", 0)
@@ -95,8 +133,8 @@ def validate(cfg: DictConfig) -> None:
     _int(cfg, "bandit.delay_arms", 2, 301)
     _range(cfg, "bandit.scale_range_pct", SCALE_LIMIT_PCT, "%")
     _range(cfg, "bandit.delay_range_s", DELAY_LIMIT_S, "s")
-    _num(cfg, "bandit.alpha", 0.0)
-    _num(cfg, "bandit.ridge", 0.0, open_lo=True)
+    _num(cfg, "bandit.alpha", 0.0, 100.0)
+    _num(cfg, "bandit.ridge", 0.0, 1e6, open_lo=True)
     _choice(cfg, "bandit.mask", MASK_MODES)
     _choice(cfg, "bandit.credit", ("acted", "both"))
     context = _get(cfg, "bandit.context")
@@ -130,6 +168,7 @@ def validate(cfg: DictConfig) -> None:
     _num(cfg, "session.initial_delay_s", 0.0, DELAY_LIMIT_S)
     _num(cfg, "session.imu_capture_s", 0.0, 60.0, open_lo=True)
     _num(cfg, "session.calibration_s", 5.0, 600.0)
+    _bool(cfg, "session.recalibrate")
     _int(cfg, "asr.max_reprompts", 0, 20)
     if _get(cfg, "asr.kind") == "whisper":
         _int(cfg, "asr.beam_size", 1, 20)
@@ -155,12 +194,9 @@ def validate(cfg: DictConfig) -> None:
     _num(cfg, "session.task_walk_s", 0.0, 600.0)
     _num(cfg, "session.trial_walk_s", 0.0, 600.0)
     if _get(cfg, "hardware.kind") in ("mock", "exo"):
-        _num(cfg, "hardware.rate_hz", 10.0, 5000.0)
-        _num(cfg, "hardware.safety.torque_limit_nm", 0.0, 10.0, open_lo=True)
-        _num(cfg, "hardware.safety.watchdog_s", 0.0, 1.0, open_lo=True)
-        _num(cfg, "hardware.safety.fade_s", 0.0, 2.0)
-        _num(cfg, "hardware.safety.ramp_s", 0.0, 10.0)
-        _num(cfg, "hardware.controller.lowpass_hz", 0.1, 100.0)
+        _validate_device(cfg)
+    # participant: one id rule for everyone, since the id names a directory in the store
+    _participant_id(cfg)
     # participant
     if _get(cfg, "participant.kind") == "simulated":
         _validate_simulated_user(cfg, [t.name for t in tasks])
@@ -168,16 +204,82 @@ def validate(cfg: DictConfig) -> None:
         _validate_human(cfg)
 
 
-def _validate_human(cfg: DictConfig) -> None:
-    from pathlib import Path
+def _bool(cfg: DictConfig, key: str) -> bool:
+    value = _get(cfg, key)
+    if not isinstance(value, bool):
+        raise ConfigError(f"`{key}` must be true or false, got {value!r}")
+    return value
 
+
+def _validate_device(cfg: DictConfig) -> None:
+    """The full device path: every limit the control loop and the motors rely on. The device
+    layer checks the safety limits again when it is built (defence in depth)."""
+    from exorun.hardware.motor import REPLY_TIMEOUT_RANGE_S, TEMPERATURE_CUTOFF_RANGE_C
+
+    rate_hz = _num(cfg, "hardware.rate_hz", 10.0, 5000.0)
+    _bool(cfg, "hardware.realtime")
+    _num(cfg, "hardware.mass_kg", 20.0, 200.0)
+    _num(cfg, "hardware.can.reply_timeout_s", *REPLY_TIMEOUT_RANGE_S)
+    log = OmegaConf.select(cfg, "hardware.can.log")
+    if log is not None and (not isinstance(log, str) or not CAN_LOG_NAME.fullmatch(log)):
+        raise ConfigError(
+            f"`hardware.can.log` = {log!r}: give a file name (written inside the run directory) ending in "
+            ".blf, .asc or .log, or null for no log."
+        )
+    _int(cfg, "hardware.can.bitrate", 10_000, 1_000_000)
+    # the motor model: MIT-mode ranges as the firmware defines them
+    _pair(cfg, "motor.p_range_rad", -100.0, 100.0, "rad")
+    _pair(cfg, "motor.v_range_rad_s", -100.0, 100.0, "rad/s")
+    _pair(cfg, "motor.kp_range", 0.0, 1000.0, "")
+    _pair(cfg, "motor.kd_range", 0.0, 10.0, "")
+    t_lo, t_hi = _pair(cfg, "motor.t_range_nm", -100.0, 100.0, "N·m")
+    _int(cfg, "motor.temperature_offset_c", 0, 100)
+    _num(cfg, "motor.max_temperature_c", *TEMPERATURE_CUTOFF_RANGE_C)
+    rating_nm = min(abs(t_lo), abs(t_hi))
+    limit = _num(cfg, "hardware.safety.torque_limit_nm", 0.0, 10.0, open_lo=True)
+    if limit > rating_nm:
+        raise ConfigError(
+            f"`hardware.safety.torque_limit_nm` = {limit} exceeds the motor's torque range "
+            f"(`motor.t_range_nm` allows ±{rating_nm} N·m): lower the limit."
+        )
+    # the watchdog must span at least two ticks, or one late tick faults the device
+    _num(cfg, "hardware.safety.watchdog_s", 2.0 / rate_hz, 1.0)
+    _num(cfg, "hardware.safety.fade_s", 0.0, 2.0)
+    _num(cfg, "hardware.safety.ramp_s", 0.0, 10.0)
+    _num(cfg, "hardware.controller.lowpass_hz", 0.1, min(100.0, rate_hz / 2.0))
+    motors = _get(cfg, "hardware.motors")
+    if not (OmegaConf.is_list(motors) or isinstance(motors, list)) or len(motors) != 2:
+        raise ConfigError(f"`hardware.motors` must list exactly two motors (left and right), got {motors!r}")
+    for i in range(2):
+        _int(cfg, f"hardware.motors.{i}.id", 1, 0x7FF)
+        _choice(cfg, f"hardware.motors.{i}.side", ("left", "right"))
+        sign = _num(cfg, f"hardware.motors.{i}.sign")
+        if sign not in (-1.0, 1.0):
+            raise ConfigError(f"`hardware.motors.{i}.sign` = {sign}: it must be 1 or -1.")
+    if {str(m.side) for m in motors} != {"left", "right"} or motors[0].id == motors[1].id:
+        raise ConfigError("`hardware.motors` must be one left and one right motor with different CAN ids.")
+
+
+def _participant_id(cfg: DictConfig) -> str:
+    """`user.id` names the participant's folder in the store: the enrolment pattern keeps it
+    inside the store's root (no `/`, `..`, empty or over-long names)."""
     from exorun.participants.enroll import ID_PATTERN
 
     if OmegaConf.is_missing(cfg.user, "id"):
         raise ConfigError("`user.id` is required for a real participant: pass user=human user.id=P07.")
-    pid = str(cfg.user.id)
-    if not ID_PATTERN.fullmatch(pid):
-        raise ConfigError(f"`user.id` = {pid!r}: use a pseudonymous id of letters, digits, - or _ (e.g. P07).")
+    pid = _get(cfg, "user.id")
+    if not isinstance(pid, str) or not ID_PATTERN.fullmatch(pid):
+        raise ConfigError(
+            f"`user.id` = {pid!r}: use a pseudonymous id of 1–32 letters, digits, - or _ (e.g. P07); "
+            "it names the participant's folder in the store."
+        )
+    return pid
+
+
+def _validate_human(cfg: DictConfig) -> None:
+    from pathlib import Path
+
+    pid = _participant_id(cfg)
     if cfg.store.dir is None:
         raise ConfigError("a real participant needs a stable data directory: pass store=lab (or store.dir=/path).")
     if not (Path(str(cfg.store.dir)) / pid / "participant.json").exists():

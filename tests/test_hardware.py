@@ -167,7 +167,7 @@ def test_heating_with_current(rig):
     pair.enable()
     t0 = sims[1].temperature_c
     for i in range(2000):
-        pair.send_torques({"right": 15.0})
+        pair.send_torques({"right": 10.0})
         _exchange(pair, sims, i * 0.005)
     assert sims[1].temperature_c > t0 + 1.0
 

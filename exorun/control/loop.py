@@ -6,6 +6,7 @@ a stop, SIGINT or an exception fades torque to zero and disables the motors.
 
 from __future__ import annotations
 
+import math
 import time
 from collections import deque
 from collections.abc import Callable
@@ -17,7 +18,7 @@ from exorun.control.assistance import DelayLine, ParamRamp, assist_torque
 from exorun.control.tcn import LowPass, StreamingTCN
 from exorun.errors import DeviceFault
 from exorun.hardware.gait import MIRROR_SIGNS
-from exorun.hardware.motor import MotorPair, MotorTimeout
+from exorun.hardware.motor import HARD_TORQUE_LIMIT_NM, CommandOutOfEnvelope, MotorPair, MotorTimeout
 
 
 @dataclass
@@ -30,7 +31,7 @@ class LoopStats:
     # Bounded: a long real-time session keeps the last 100k ticks, not one float per tick forever.
     compute_s: deque[float] = field(default_factory=lambda: deque(maxlen=100_000))
     jitter_s: deque[float] = field(default_factory=lambda: deque(maxlen=100_000))
-    max_torque_nm: float = 0.0
+    max_torque_nm: float = 0.0  # the largest |torque| the CAN frames carried (decoded from their bytes)
     faults: list[str] = field(default_factory=list)
 
     def summary(self) -> dict[str, float | int | list[str]]:
@@ -55,6 +56,22 @@ class SafetyConfig:
     watchdog_s: float = 0.05  # no motor reply / IMU sample for this long → zero torque + fault
     fade_s: float = 0.05  # torque fades to zero over this on any stop
     ramp_s: float = 1.0  # parameter changes are ramped over this
+
+    def __post_init__(self) -> None:
+        # Checked here as well as in the config: a NaN limit compares false with everything
+        # and once reached the codec as full negative torque.
+        checks = {  # name: (value, may be zero, upper bound)
+            "torque_limit_nm": (self.torque_limit_nm, False, HARD_TORQUE_LIMIT_NM),
+            "watchdog_s": (self.watchdog_s, False, 1.0),
+            "fade_s": (self.fade_s, True, 2.0),
+            "ramp_s": (self.ramp_s, True, 10.0),
+        }
+        for name, (value, zero_ok, hi) in checks.items():
+            if not (math.isfinite(value) and (value >= 0.0 if zero_ok else value > 0.0) and value <= hi):
+                raise DeviceFault(
+                    f"safety.{name} = {value!r} refused by the device: it must be finite, "
+                    f"{'>= 0' if zero_ok else '> 0'} and <= {hi}"
+                )
 
 
 class AssistController:
@@ -134,9 +151,14 @@ class ControlLoop:
         self.stats.compute_s.append(time.perf_counter() - t0)
 
     def _command(self, torque: np.ndarray, now_s: float) -> None:
+        try:
+            sent = self.motors.send_torques({"right": float(torque[0]), "left": float(torque[1])})
+        except (CommandOutOfEnvelope, ValueError) as exc:  # nothing was sent: fault, command zero
+            self.fault(str(exc), now_s)
+            torque = np.zeros(2)
+            sent = self.motors.send_torques({"right": 0.0, "left": 0.0})
         self.torque = torque
-        self.stats.max_torque_nm = max(self.stats.max_torque_nm, float(np.max(np.abs(torque))))
-        self.motors.send_torques({"right": float(torque[0]), "left": float(torque[1])})
+        self.stats.max_torque_nm = max(self.stats.max_torque_nm, abs(sent["right"]), abs(sent["left"]))
         if self.before_collect:
             self.before_collect(now_s)
         try:

@@ -48,17 +48,13 @@ def build_exo(cfg: DictConfig, world: SimWorld | None, run_dir: Path) -> ExoDevi
     specs = [MotorSpec(int(m.id), str(m.side), float(m.sign)) for m in h.motors]
     model, _meta = load_tcn(weights_path(h.controller.weights))
     rate = float(h.rate_hz)
-    controller = AssistController(
-        StreamingTCN(model, batch=2),
-        rate,
-        SafetyConfig(
-            float(h.safety.torque_limit_nm),
-            float(h.safety.watchdog_s),
-            float(h.safety.fade_s),
-            float(h.safety.ramp_s),
-        ),
-        lowpass_hz=float(h.controller.lowpass_hz),
+    safety = SafetyConfig(
+        float(h.safety.torque_limit_nm),
+        float(h.safety.watchdog_s),
+        float(h.safety.fade_s),
+        float(h.safety.ramp_s),
     )
+    controller = AssistController(StreamingTCN(model, batch=2), rate, safety, lowpass_hz=float(h.controller.lowpass_hz))
     sim_motors: list[SimulatedAK80] = []
     extra: list[can.BusABC] = []
     imu: ImuReader
@@ -90,6 +86,7 @@ def build_exo(cfg: DictConfig, world: SimWorld | None, run_dir: Path) -> ExoDevi
         float(h.can.reply_timeout_s),
         float(cfg.motor.max_temperature_c),
         listeners=[log] if log else [],
+        torque_limit_nm=safety.torque_limit_nm,
     )
     return ExoDevice(
         motors,

@@ -12,6 +12,7 @@ all-zero command pack to `7f ff 7f f0 00 00 07 ff` (rounding would give `80 00 â
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 ENTER_MOTOR_MODE = bytes([0xFF] * 7 + [0xFC])
@@ -46,6 +47,12 @@ class MotorRanges:
     t_max: float = 18.0
     temperature_offset_c: int = 40  # reply byte 6 = temperature + offset
 
+    def __post_init__(self) -> None:
+        for name in ("p", "v", "kp", "kd", "t"):
+            lo, hi = getattr(self, f"{name}_min"), getattr(self, f"{name}_max")
+            if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+                raise ValueError(f"motor range {name}: [{lo}, {hi}] must be finite with min < max")
+
 
 @dataclass(frozen=True)
 class Command:
@@ -66,7 +73,14 @@ class Reply:
     error_code: int
 
 
+class NonFiniteCommand(ValueError):
+    """A NaN or infinite value reached the codec: it is never encoded (NaN would clamp to the
+    range minimum, i.e. full negative torque). The control loop turns this into a fault."""
+
+
 def float_to_uint(x: float, lo: float, hi: float, bits: int) -> int:
+    if not math.isfinite(x):
+        raise NonFiniteCommand(f"refusing to encode a non-finite value ({x!r}) for range [{lo}, {hi}]")
     x = min(hi, max(lo, x))
     return int((x - lo) * ((1 << bits) - 1) / (hi - lo))
 

@@ -7,6 +7,7 @@ turns into zero torque.
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -23,8 +24,38 @@ from exorun.hardware.mit_codec import (
     MotorRanges,
     Reply,
     pack_command,
+    unpack_command,
     unpack_reply,
 )
+
+# The device's own envelope, checked again here whatever the config said (defence in depth).
+HARD_TORQUE_LIMIT_NM = 10.0  # thesis §3.5: assistance capped at 10 N·m
+# Over-temperature cut-off: exorun's envelope for the AK80-9 (the firmware's own
+# over-temperature error trips near the top of it; a cut-off above it would never act).
+TEMPERATURE_CUTOFF_RANGE_C = (40.0, 100.0)
+REPLY_TIMEOUT_RANGE_S = (1e-4, 0.1)
+
+
+class CommandOutOfEnvelope(DeviceFault):
+    """A torque command the device refuses to send (non-finite or beyond the limit)."""
+
+
+def check_device_limits(
+    ranges: MotorRanges, torque_limit_nm: float, max_temperature_c: float, reply_timeout_s: float
+) -> None:
+    """Refuse limits outside the device's envelope (raises DeviceFault naming the value)."""
+    rating_nm = min(abs(ranges.t_min), abs(ranges.t_max))
+    if not (math.isfinite(torque_limit_nm) and 0.0 < torque_limit_nm <= min(rating_nm, HARD_TORQUE_LIMIT_NM)):
+        raise DeviceFault(
+            f"torque limit {torque_limit_nm!r} N·m refused: it must be finite, > 0 and <= "
+            f"{min(rating_nm, HARD_TORQUE_LIMIT_NM)} N·m (the motor's range and the 10 N·m cap)"
+        )
+    lo, hi = TEMPERATURE_CUTOFF_RANGE_C
+    if not (math.isfinite(max_temperature_c) and lo <= max_temperature_c <= hi):
+        raise DeviceFault(f"temperature cut-off {max_temperature_c!r} °C refused: it must lie in [{lo}, {hi}] °C")
+    lo, hi = REPLY_TIMEOUT_RANGE_S
+    if not (math.isfinite(reply_timeout_s) and lo <= reply_timeout_s <= hi):
+        raise DeviceFault(f"CAN reply timeout {reply_timeout_s!r} s refused: it must lie in [{lo}, {hi}] s")
 
 
 class MotorFault(DeviceFault):
@@ -62,12 +93,15 @@ class MotorPair:
         reply_timeout_s: float = 0.005,
         max_temperature_c: float = 80.0,
         listeners: Sequence[can.Listener] = (),
+        torque_limit_nm: float = HARD_TORQUE_LIMIT_NM,
     ):
+        check_device_limits(ranges, torque_limit_nm, max_temperature_c, reply_timeout_s)
         self.bus = bus
         self.motors = tuple(motors)
         self.ranges = ranges
         self.reply_timeout_s = reply_timeout_s
         self.max_temperature_c = max_temperature_c
+        self.torque_limit_nm = torque_limit_nm
         self.listeners = list(listeners)  # e.g. a python-can logger writing the session's CAN log
         self.last: dict[int, Reply] = {}
         self.clock = time.monotonic
@@ -92,11 +126,25 @@ class MotorPair:
         """Zero the encoders (the firmware keeps the bus silent for about a second)."""
         self.send_special(SET_ZERO)
 
-    def send_torques(self, torques_nm: dict[str, float]) -> None:
-        """Pure feed-forward torque per side (kp = kd = 0), with each motor's sign."""
+    def send_torques(self, torques_nm: dict[str, float]) -> dict[str, float]:
+        """Pure feed-forward torque per side (kp = kd = 0), with each motor's sign.
+
+        Every command is checked and encoded before any frame goes out, so a refused command
+        (non-finite, or beyond the limit) sends nothing. Returns the torque per side that the
+        frames actually carry, decoded back from their bytes (what the motors will apply)."""
+        frames = []
         for m in self.motors:
-            cmd = Command(torque_nm=m.sign * torques_nm.get(m.side, 0.0))
-            self._send(m.motor_id, pack_command(cmd, self.ranges))
+            tau = float(torques_nm.get(m.side, 0.0))
+            if not (math.isfinite(tau) and abs(tau) <= self.torque_limit_nm):
+                raise CommandOutOfEnvelope(
+                    f"refused torque command {tau!r} N·m for the {m.side} motor (limit ±{self.torque_limit_nm} N·m)"
+                )
+            frames.append((m, pack_command(Command(torque_nm=m.sign * tau), self.ranges)))
+        sent: dict[str, float] = {}
+        for m, data in frames:
+            self._send(m.motor_id, data)
+            sent[m.side] = m.sign * unpack_command(data, self.ranges).torque_nm
+        return sent
 
     def collect(self, timeout_s: float | None = None) -> dict[int, Reply]:
         """One reply per motor, or MotorTimeout; fault codes raise MotorFault."""

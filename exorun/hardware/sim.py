@@ -6,13 +6,19 @@ and reads the pelvis IMU off the simulated body.
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
+from exorun.errors import DeviceFault
 from exorun.participants.world import SimWorld
 from exorun.types import ImuWindow, Params
 
 
 def clamp_params(params: Params, scale_max_pct: float, delay_max_s: float) -> Params:
+    """Parameters inside the envelope; a non-finite value is refused, never clamped (NaN
+    compares false with everything, so min/max would pass it through or hide it)."""
+    if not (math.isfinite(params.scale_pct) and math.isfinite(params.delay_s)):
+        raise DeviceFault(f"refusing non-finite parameters {params}; assistance left unchanged")
     return Params(
         scale_pct=min(scale_max_pct, max(0.0, params.scale_pct)),
         delay_s=min(delay_max_s, max(0.0, params.delay_s)),
