@@ -144,6 +144,9 @@ class ControlLoop:
             if self.capture is not None:
                 self.capture.append(pelvis)
         torque = self.c.step(right, left, now_s) if imu_t is not None else np.zeros(2)
+        if not np.isfinite(self.c.tau_bio).all():  # a sensor glitch poisons the estimate: stop, never guess
+            self.fault("the controller's moment estimate is not finite (bad IMU/encoder input)", now_s)
+            torque = np.zeros(2)
         if now_s - self.last_imu_s > self.c.safety.watchdog_s:
             self.fault(f"IMU silent for {(now_s - self.last_imu_s) * 1e3:.0f} ms", now_s)
             torque = np.zeros(2)

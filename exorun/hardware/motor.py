@@ -107,7 +107,9 @@ class MotorPair:
         self.clock = time.monotonic
 
     def _send(self, motor_id: int, data: bytes) -> None:
-        msg = can.Message(arbitration_id=motor_id, data=data, is_extended_id=False, timestamp=self.clock(), channel=0)
+        msg = can.Message(
+            arbitration_id=motor_id, data=data, is_extended_id=False, timestamp=self.clock(), channel=0, is_rx=False
+        )
         self.bus.send(msg)
         for listener in self.listeners:
             listener.on_message_received(msg)
