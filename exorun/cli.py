@@ -44,6 +44,8 @@ def config_path() -> str:
 
 
 OmegaConf.register_new_resolver("exorun.run_dir", lambda resume, default: resume if resume else default, replace=True)
+
+
 def run_name(study: object, user: object, framework: object) -> str:
     """The run directory's name; any character outside [A-Za-z0-9_-] becomes `_`, so a bad
     id (rejected later by validation) can never make Hydra create a path outside outputs/."""

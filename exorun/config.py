@@ -14,6 +14,7 @@ from exorun.bandit.arms import MASK_MODES
 from exorun.bandit.context import _FIELDS as CONTEXT_FIELDS
 from exorun.errors import ConfigError
 from exorun.interpret.schema import ENVIRONMENTS, TASKS
+from exorun.tracking.remote import check_tracking_uri
 
 SCALE_LIMIT_PCT = 30.0  # thesis §3.5: 0–30 % of the biological moment
 DELAY_LIMIT_S = 0.3
@@ -143,6 +144,7 @@ def validate(cfg: DictConfig) -> None:
             raise ConfigError(f"`bandit.context` has {field!r}; allowed fields: {', '.join(CONTEXT_FIELDS)}.")
     if cfg.tracking.kind == "mlflow" and "mode" in cfg.tracking:  # runs from before the key existed resume
         _choice(cfg, "tracking.mode", TRACKING_MODES)
+    check_tracking_uri(cfg)  # transcripts leave the machine only with tracking.allow_remote=true
     # framework
     _int(cfg, "framework.max_iterations", 1, 100)
     _choice(cfg, "framework.learn_from", ("own", "all"))

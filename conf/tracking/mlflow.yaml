@@ -1,7 +1,10 @@
 # MLflow tracking. Local default: a SQLite file under outputs/ (relative to the launch dir).
-# A team server: tracking.uri=http://host:5000
+# A team server: tracking.uri=http://host:5000 tracking.allow_remote=true
 kind: mlflow
 uri: sqlite:///outputs/mlflow.db
+# A server off this machine (or a loopback one behind an environment proxy) receives the
+# run's artifacts, interactions.jsonl with every transcript among them: opt in explicitly.
+allow_remote: false
 experiment: exorun
 # auto: a single simulated session is logged after it ends by a detached `exorun-sync`
 # process (importing mlflow costs more than such a session computes); sweeps, studies and

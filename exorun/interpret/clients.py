@@ -4,20 +4,24 @@ llama.cpp server, Ollama's /v1). httpx, with an injectable transport for unit te
 Transport faults — timeouts, refused connections, HTTP 429/5xx, an error object inside a
 200 reply — are retried with bounded exponential backoff and a total deadline; then
 `ServerUnavailable` is raised, which the guard turns into its fallback.
+
+Privacy: frames and speech leave the process only for the configured server. A loopback
+server is reached directly — environment proxies (HTTP_PROXY, HTTPS_PROXY, ALL_PROXY) are
+ignored for it — and any other host needs `model.allow_remote=true`, whether it is reached
+directly or through a proxy.
 """
 
 from __future__ import annotations
 
-import ipaddress
 import json
 import time
 from dataclasses import dataclass, field
 from typing import Any
-from urllib.parse import urlparse
 
 import httpx
 
 from exorun.errors import ConfigError, InterpreterError
+from exorun.netloc import is_loopback
 
 
 class ServerUnavailable(InterpreterError):
@@ -47,16 +51,6 @@ class RetryPolicy:
     deadline_s: float = 60.0
 
 
-def is_loopback(url: str) -> bool:
-    host = urlparse(url).hostname or ""
-    if host == "localhost":
-        return True
-    try:
-        return ipaddress.ip_address(host).is_loopback
-    except ValueError:
-        return False
-
-
 class _HttpChat:
     name = "http"
 
@@ -70,7 +64,8 @@ class _HttpChat:
         transport: httpx.BaseTransport | None = None,
         headers: dict[str, str] | None = None,
     ):
-        if not is_loopback(base_url) and not allow_remote:
+        local = is_loopback(base_url)
+        if not local and not allow_remote:
             raise ConfigError(
                 f"`model.base_url` = {base_url} is not on this machine. Participant frames and speech "
                 "are personal data: set model.allow_remote=true to send them to that server."
@@ -78,7 +73,16 @@ class _HttpChat:
         self.base_url = base_url.rstrip("/")
         self.model = model
         self.retry = retry
-        self._http = httpx.Client(base_url=self.base_url, timeout=timeout_s, transport=transport, headers=headers or {})
+        # httpx sends even a loopback request to HTTP(S)_PROXY/ALL_PROXY, which would carry frames
+        # and transcripts off the machine: a local server is always reached directly. An opted-in
+        # remote server keeps the environment, as it may only be reachable through the proxy.
+        self._http = httpx.Client(
+            base_url=self.base_url,
+            timeout=timeout_s,
+            transport=transport,
+            headers=headers or {},
+            trust_env=not local,
+        )
 
     def close(self) -> None:
         self._http.close()
