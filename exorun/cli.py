@@ -121,6 +121,13 @@ def check_output_overrides(argv: list[str], cwd: Path) -> None:
     """Refuse an output directory given on the command line before Hydra writes into it:
     a run directory is new (or empty), or an earlier run continued only by `resume=`."""
     resume = any(a.startswith("resume=") and a != "resume=null" for a in argv)
+    targets = [
+        cwd / Path(arg.split("=", 1)[1]).expanduser()
+        for arg in argv
+        if arg.startswith(("hydra.run.dir=", "hydra.sweep.dir=", "resume=")) and arg != "resume=null"
+    ] or [cwd / "outputs"]
+    for target in targets:
+        check_writable(target)
     for arg in argv:
         for key in ("hydra.run.dir=", "hydra.sweep.dir="):
             if not arg.startswith(key):
@@ -133,6 +140,24 @@ def check_output_overrides(argv: list[str], cwd: Path) -> None:
                 )
             if key == "hydra.run.dir=" and not resume:
                 check_fresh_run_dir(path)
+
+
+def check_writable(target: Path) -> None:
+    """Hydra creates the output directory before exorun runs: say now, in one paragraph, if
+    it cannot (a file on the path, a read-only or unwritable location)."""
+    existing = target
+    while not existing.exists() and existing != existing.parent:
+        existing = existing.parent
+    if not existing.is_dir():
+        raise ConfigError(
+            f"cannot create {target}: {existing} is a file where a directory is expected. "
+            "Move it aside, or pass another directory with hydra.run.dir=/path."
+        )
+    if not os.access(existing, os.W_OK | os.X_OK):
+        raise ConfigError(
+            f"cannot write into {existing} (read-only or no permission): run exorun from a writable "
+            "directory, or pass hydra.run.dir=/writable/path (hydra.sweep.dir= for sweeps)."
+        )
 
 
 def check_fresh_run_dir(path: Path) -> None:

@@ -76,7 +76,7 @@ class HumanParticipant:
         self.id = participant_id
         self.world = world  # with simulated hardware only: what the simulated IMU and camera see
         self.console = console or Console(highlight=False)
-        self.ask = ask or (lambda prompt: self.console.input(escape(prompt)))
+        self._ask = ask or (lambda prompt: self.console.input(escape(prompt)))
         self.audio_source = audio_source
         self.tts = tts and shutil.which("espeak-ng") is not None
         self.questionnaire = questionnaire
@@ -184,6 +184,17 @@ class HumanParticipant:
         return answers
 
     # -- helpers --------------------------------------------------------------------------
+    def ask(self, prompt: str) -> str:
+        """One line from the operator; a closed input (ctrl-D, end of a piped script) stops the
+        session like an abort, so nothing half-typed is ever recorded."""
+        try:
+            return self._ask(prompt)
+        except EOFError:
+            raise OperatorAbort(
+                "the operator console's input was closed (ctrl-D or end of input); session stopped, "
+                "torque faded to zero"
+            ) from None
+
     def _key(self, prompt: str) -> str:
         return self.ask(prompt).strip().lower()[:1]
 
