@@ -219,3 +219,13 @@ def test_netloc_helpers(monkeypatch):
     assert env_proxy("https://127.0.0.1:5000") == "http://proxy.lab:3128"
     monkeypatch.setenv("NO_PROXY", "::1")
     assert env_proxy("http://[::1]:5000") is None and env_proxy("http://127.0.0.1:5000") is not None
+
+
+def test_participant_data_is_private_to_its_owner(cli, tmp_path):
+    """Files 0600 and directories 0700, whatever the caller's umask."""
+    cli("tracking=none", "track.laps=1", "store=shared", f"store.dir={tmp_path / 'store'}", "hydra.run.dir=r")
+    made = [*(tmp_path / "r").rglob("*"), *(tmp_path / "store").rglob("*"), tmp_path / "r", tmp_path / "store" / "p1"]
+    assert any(p.name == "history.jsonl" for p in made) and any(p.name == "interactions.jsonl" for p in made)
+    for path in made:
+        mode = path.stat().st_mode & 0o777
+        assert mode == (0o700 if path.is_dir() else 0o600), (path, oct(mode))

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import re
 import sys
 from datetime import UTC, datetime
@@ -45,6 +46,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--notes", default="")
     args = parser.parse_args(argv)
+    os.umask(0o077)  # participant data: files 0600, directories 0700
     try:
         meta = enroll(args.id, args.data_dir, args.notes)
     except (ValueError, FileExistsError) as exc:
