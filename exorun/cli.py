@@ -20,7 +20,7 @@ from rich.console import Console
 
 from exorun.analysis.table import lap_table
 from exorun.config import validate
-from exorun.errors import ConfigError, ExorunError
+from exorun.errors import ConfigError, CorruptFileError, ExorunError
 from exorun.factory import build_components, session_spec
 from exorun.protocol.session import Session
 from exorun.tracking.lock import LOCK_NAME, DirLock, LockHeld
@@ -233,7 +233,8 @@ def run_job(cfg: DictConfig) -> dict | None:
         lock.release()
         if not resume:
             discard_fresh_dir(run_dir, launch_dir)
-        if (run_dir / "session.json").exists() and not (run_dir / "summary.json").exists():
+        damaged = isinstance(exc, CorruptFileError)  # its message says how to repair, then resume
+        if not damaged and (run_dir / "session.json").exists() and not (run_dir / "summary.json").exists():
             err_console.print(f"{_on_disk(run_dir)} Resume with: exorun resume={run_dir}")
         return _fail(multirun, 2)
     except OSError as exc:  # disk full, read-only, a file where a directory should be, ...

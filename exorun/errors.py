@@ -19,3 +19,7 @@ class DeviceFault(ExorunError):
 
 class RecordError(ExorunError):
     """Persisted records are inconsistent with the run being resumed."""
+
+
+class CorruptFileError(ExorunError):
+    """A file exorun reads back is damaged or out of range; nothing was used from it."""

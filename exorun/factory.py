@@ -294,7 +294,7 @@ def build_components(cfg: DictConfig, run_dir: Path, launch_dir: Path, parent_tr
         camera=build_camera(cfg, world),
         interpreter=build_interpreter(cfg),
         policy=build_policy(cfg),
-        store=ParticipantStore(store_root, str(cfg.user.id)),
+        store=ParticipantStore(store_root, str(cfg.user.id), exclusive=True),
         tracker=build_tracker(cfg, run_dir, launch_dir, parent_tracker),
         speech=build_speech(cfg),
         keep_audio=bool(cfg.asr.keep_audio),

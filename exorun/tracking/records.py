@@ -1,7 +1,8 @@
 """The interaction record: one per iteration, the source of truth for every analysis.
 
 The schema below is the documented contract (docs/records.md); tests validate every
-record a session writes against it.
+record a session writes against it, and every reader (`exorun.tracking.validate`) checks
+each record it reads back against it before a policy may learn from it.
 """
 
 from __future__ import annotations
@@ -9,13 +10,11 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass
 from typing import Any
 
-import jsonschema
-
 from exorun.interpret.schema import INTERPRETATION_SCHEMA
 
 RECORD_VERSION = 1
 
-_PARAMS = {
+PARAMS_SCHEMA = {
     "type": "object",
     "additionalProperties": False,
     "required": ["scale_pct", "delay_s"],
@@ -56,10 +55,12 @@ RECORD_SCHEMA: dict[str, Any] = {
     ],
     "properties": {
         "record_version": {"const": RECORD_VERSION},
-        "record_id": {"type": "string"},
-        "session_id": {"type": "string"},
-        "participant": {"type": "string"},
-        "framework": {"type": "string"},
+        # The consistency of record_id with session_id/lap/task_index/iteration, and of reward
+        # with likert, is checked in exorun.tracking.validate (JSON Schema cannot express it).
+        "record_id": {"type": "string", "pattern": "^.+/L[0-9]+/T[0-9]+/I[0-9]+$"},
+        "session_id": {"type": "string", "minLength": 1},
+        "participant": {"type": "string", "minLength": 1},
+        "framework": {"type": "string", "minLength": 1},
         "seed": {"type": "integer"},
         "lap": {"type": "integer", "minimum": 1},
         "task": {"type": "string"},
@@ -68,9 +69,11 @@ RECORD_SCHEMA: dict[str, Any] = {
         "iteration": {"type": "integer", "minimum": 1},
         "transcript": {"type": "string"},
         "pelvis_pitch_deg": {"type": "number"},
-        "interpretation": INTERPRETATION_SCHEMA,
-        "params_before": _PARAMS,
-        "params_after": _PARAMS,
+        # Embedded without its own "$schema" (the same dialect): a nested one makes each
+        # validation set up a separate resource, about a quarter of the time a reader spends.
+        "interpretation": {k: v for k, v in INTERPRETATION_SCHEMA.items() if k != "$schema"},
+        "params_before": PARAMS_SCHEMA,
+        "params_after": PARAMS_SCHEMA,
         "decision": {"type": "object"},
         "interpreter": {
             "type": "object",
@@ -100,10 +103,14 @@ RECORD_SCHEMA: dict[str, Any] = {
         "episode_end": {"enum": [None, "satisfied", "iteration_cap", "gave_up", "single_shot"]},
         "latency_s": {"type": "object", "additionalProperties": {"type": "number"}},
         "timestamp": {"type": "string", "format": "date-time"},
+        "context": {
+            "type": "object",
+            "additionalProperties": False,
+            "required": ["recaptured"],
+            "properties": {"recaptured": {"const": True}},
+        },
     },
 }
-
-_VALIDATOR = jsonschema.Draft202012Validator(RECORD_SCHEMA)
 
 
 @dataclass(frozen=True)
@@ -138,9 +145,12 @@ class Interaction:
 
 
 def validate_record(record: dict[str, Any]) -> None:
-    errors = [e.message for e in _VALIDATOR.iter_errors(record)]
-    if errors:
-        raise ValueError("record violates the schema: " + "; ".join(errors))
+    """ValueError listing what is wrong with a record (the schema and its consistency rules)."""
+    from exorun.tracking.validate import check_record  # validate builds on this module's schema
+
+    problems = check_record(record)
+    if problems:
+        raise ValueError("record violates the schema: " + "; ".join(map(str, problems)))
 
 
 def record_id(session_id: str, lap: int, task_index: int, iteration: int) -> str:

@@ -1,30 +1,37 @@
-"""A participant's persistent data: calibration and full interaction history."""
+"""A participant's persistent data: calibration and full interaction history.
+
+Both are validated on read (`exorun.tracking.validate`): a damaged or out-of-range file
+raises `CorruptFileError` naming the file and line, so no policy learns from it and no
+pitch is measured against a nonsense baseline.
+"""
 
 from __future__ import annotations
 
-import json
-import os
 from pathlib import Path
 from typing import Any
 
-from exorun.tracking.jsonl import JsonlWriter, read_jsonl
+from exorun.tracking.jsonl import JsonlWriter, describe, read_json, read_jsonl, write_json_atomic
+from exorun.tracking.lock import DirLock
+from exorun.tracking.validate import check_calibration, check_record
 
 
 class ParticipantStore:
     """`<root>/<participant>/{calibration.json, history.jsonl}` on the local disk."""
 
-    def __init__(self, root: str | Path, participant_id: str):
+    def __init__(self, root: str | Path, participant_id: str, exclusive: bool = False):
         self.dir = Path(root) / participant_id
         self.dir.mkdir(parents=True, exist_ok=True)
         self.history_path = self.dir / "history.jsonl"
         self.calibration_path = self.dir / "calibration.json"
         self._writer: JsonlWriter | None = None
+        # A session writes its participant's store alone (until close()); a second one is refused.
+        self._lock = DirLock(self.dir, "participant store").acquire() if exclusive else None
 
     def history(self) -> list[dict[str, Any]]:
         """Every record once, in write order (duplicates from a crash-time retry dropped)."""
         seen: set[str] = set()
         out = []
-        for rec in read_jsonl(self.history_path):
+        for rec in read_jsonl(self.history_path, check=check_record):
             if rec["record_id"] not in seen:
                 seen.add(rec["record_id"])
                 out.append(rec)
@@ -46,12 +53,17 @@ class ParticipantStore:
     def calibration(self) -> dict[str, Any] | None:
         if not self.calibration_path.exists():
             return None
-        return json.loads(self.calibration_path.read_text())
+        return read_json(self.calibration_path, check=check_calibration)
 
     def save_calibration(self, data: dict[str, Any]) -> None:
-        tmp = self.calibration_path.with_suffix(".tmp")
-        tmp.write_text(json.dumps(data, indent=2))
-        os.replace(tmp, self.calibration_path)  # atomic: never a half-written calibration
+        # Refuse what the next session would refuse to read: fail now, at the measurement.
+        problems = check_calibration(data)
+        if problems:
+            raise ValueError(
+                f"calibration not saved to {self.calibration_path}: {describe(problems)}; "
+                "check the pelvis IMU's mounting and recalibrate"
+            )
+        write_json_atomic(self.calibration_path, data)  # atomic: never a half-written calibration
 
     def append_questionnaire(self, answers: dict[str, Any]) -> None:
         with JsonlWriter(self.dir / "questionnaires.jsonl") as w:
@@ -60,3 +72,5 @@ class ParticipantStore:
     def close(self) -> None:
         if self._writer is not None:
             self._writer.close()
+        if self._lock is not None:
+            self._lock.release()
