@@ -54,6 +54,9 @@ class ExoDevice:
         self.now_s = 0.0
         self.params = Params(0.0, 0.0)
         self.enabled = False
+        # The simulated wearer's walking so far as (task, control ticks) runs: the gait stream's
+        # position is a function of it, so a resumed session replays it (see `restore`).
+        self.walked: list[tuple[str, int]] = []
         self.loop = ControlLoop(
             controller,
             motors,
@@ -98,7 +101,8 @@ class ExoDevice:
     def apply(self, params: Params) -> Params:
         self._raise_if_faulted()
         safe = clamp_params(params, self.scale_max_pct, self.delay_max_s)
-        self.controller.ramp.set_target(safe.scale_pct, safe.delay_s, self.now_s)
+        if safe != self.params:  # re-applying the setting in force must not restart its ramp
+            self.controller.ramp.set_target(safe.scale_pct, safe.delay_s, self.now_s)
         self.params = safe
         return safe
 
@@ -128,12 +132,55 @@ class ExoDevice:
     def stats(self) -> dict[str, Any]:
         return self.loop.stats.summary()
 
+    # -- resume ---------------------------------------------------------------------------
+    def checkpoint(self) -> dict[str, Any] | None:
+        """What decides the rest of a simulated session: the clock, the parameter ramp and the
+        gait walked so far. None in real time: a real clock and wearer cannot be rewound."""
+        if not self.sim_motors or self.realtime:
+            return None
+        ramp = self.controller.ramp
+        return {
+            "t_s": self.now_s,
+            "params": self.params.to_dict(),
+            "ramp": {"start": ramp.start.tolist(), "target": ramp.target.tolist(), "t0_s": ramp.t0},
+            "walked": [list(run) for run in self.walked],
+        }
+
+    def restore(self, saved: dict[str, Any]) -> None:
+        """Continue a fresh simulated device from `checkpoint()`'s state. The gait is replayed
+        through the IMU reader (no control loop: fast); the controller's filters and the motors
+        start from rest and settle within a few strides, which no record depends on."""
+        if self.walked:
+            raise RuntimeError("a device restores a checkpoint only before it has walked")
+        world = self.imu.world  # the mock's IMU reads the simulated wearer (GaitImuReader)
+        for task, ticks in saved["walked"]:
+            world.enter(task, world.scene.environment)
+            for _ in range(ticks):
+                self.imu.read(0.0)
+            self.walked.append((task, ticks))
+        self.now_s = float(saved["t_s"])
+        self.params = Params.from_dict(saved["params"])
+        ramp = self.controller.ramp
+        ramp.start, ramp.target = np.array(saved["ramp"]["start"]), np.array(saved["ramp"]["target"])
+        ramp.t0 = float(saved["ramp"]["t0_s"])
+        # The watchdogs measure silence from the last sample and reply: both are "now".
+        self.loop.last_imu_s = self.loop.last_reply_s = self.now_s
+
     # -- internals ------------------------------------------------------------------------
     def _run(self, duration_s: float) -> None:
         self._raise_if_faulted()
         start = self.loop.clock() if self.realtime else self.now_s
+        ticks = self.loop.stats.ticks
         self.now_s = self.loop.run_for(duration_s, start, self.realtime)
+        if self.sim_motors:
+            self._note_walk(self.loop.stats.ticks - ticks)
         self._raise_if_faulted()
+
+    def _note_walk(self, ticks: int) -> None:
+        task = self.imu.world.scene.task
+        if self.walked and self.walked[-1][0] == task:
+            ticks += self.walked.pop()[1]
+        self.walked.append((task, ticks))
 
     def _raise_if_faulted(self) -> None:
         if self.loop.faulted:

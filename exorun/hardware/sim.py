@@ -16,12 +16,14 @@ from exorun.types import ImuWindow, Params
 
 def clamp_params(params: Params, scale_max_pct: float, delay_max_s: float) -> Params:
     """Parameters inside the envelope; a non-finite value is refused, never clamped (NaN
-    compares false with everything, so min/max would pass it through or hide it)."""
+    compares false with everything, so min/max would pass it through or hide it). Rounded to
+    the resolution records keep (`Params.to_dict`): what is applied is exactly what is
+    recorded, so a session resumed from its records continues with the very same values."""
     if not (math.isfinite(params.scale_pct) and math.isfinite(params.delay_s)):
         raise DeviceFault(f"refusing non-finite parameters {params}; assistance left unchanged")
     return Params(
-        scale_pct=min(scale_max_pct, max(0.0, params.scale_pct)),
-        delay_s=min(delay_max_s, max(0.0, params.delay_s)),
+        scale_pct=min(scale_max_pct, max(0.0, round(params.scale_pct, 6))),  # rounded first: never past a limit
+        delay_s=min(delay_max_s, max(0.0, round(params.delay_s, 6))),
     )
 
 
@@ -58,3 +60,10 @@ class SimExo:
 
     def state(self) -> dict[str, Any]:
         return {"kind": "sim", "enabled": self.enabled, **self.params.to_dict()}
+
+    def checkpoint(self) -> dict[str, Any]:
+        """All a resumed session needs: the simulated IMU is keyed by label, not by time."""
+        return {"params": self.params.to_dict()}
+
+    def restore(self, saved: dict[str, Any]) -> None:
+        self.params = Params.from_dict(saved["params"])

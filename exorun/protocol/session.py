@@ -2,7 +2,9 @@
 
 Each handler does one state's work and returns the next state; `run` checks every
 transition against `TRANSITIONS` and emits an `Event` for it. Records are written (and
-fsynced) before the learner updates, so a killed session resumes from its records.
+fsynced) before the learner updates, so a killed session resumes from its records; with
+each episode's captured context (episodes.jsonl) and the simulated device's state at every
+step (device.jsonl) a simulated session resumes exactly where it was.
 """
 
 from __future__ import annotations
@@ -24,12 +26,13 @@ from exorun.hardware.base import Device
 from exorun.interpret.base import Interpreter, InterpreterInput
 from exorun.perception.asr import TextSpeech
 from exorun.perception.audio import write_wav
-from exorun.perception.camera import FrameSource
+from exorun.perception.camera import FrameSource, load_image
 from exorun.perception.pitch import calibrate_baseline_deg, mean_pitch_deg
 from exorun.protocol.states import TERMINAL, Event, State, check_transition, make_event
 from exorun.tracking.jsonl import JsonlWriter, read_jsonl
 from exorun.tracking.records import Interaction, record_id
 from exorun.tracking.store import ParticipantStore
+from exorun.tracking.validate import check_progress, check_record
 from exorun.types import Frame, Params
 
 S = State
@@ -88,6 +91,7 @@ class Cursor:
     frame: Frame | None = None
     pitch_rel_deg: float = 0.0
     resume_in_episode: bool = False
+    recaptured: bool = False  # the episode's context was captured again after a resume
 
 
 @dataclass
@@ -125,6 +129,9 @@ class Session:
         self._writer = JsonlWriter(self.run_dir / "interactions.jsonl")
         self._progress = JsonlWriter(self.run_dir / "progress.jsonl")
         self._events = JsonlWriter(self.run_dir / "events.jsonl", fsync=False)
+        self._episodes = JsonlWriter(self.run_dir / "episodes.jsonl")
+        self._device_log = JsonlWriter(self.run_dir / "device.jsonl")
+        self._resume_at = "start"  # the device checkpoint a resumed session continues from
         self._handlers: dict[State, Callable[[], State]] = {
             S.SETUP: self._setup,
             S.CALIBRATE: self._calibrate,
@@ -150,7 +157,7 @@ class Session:
                 self.parts.tracker.finish("KILLED" if isinstance(exc, KeyboardInterrupt) else "FAILED")
             raise
         finally:
-            for w in (self._writer, self._progress, self._events):
+            for w in (self._writer, self._progress, self._events, self._episodes, self._device_log):
                 w.close()
             self.parts.store.close()
         return SessionResult(self.session_id, self.state, self.records, self.summary, self.run_dir)
@@ -169,7 +176,7 @@ class Session:
     def _setup(self) -> State:
         store = self.parts.store
         if self.resumed:
-            self.records = read_jsonl(self.run_dir / "interactions.jsonl")
+            self.records = read_jsonl(self.run_dir / "interactions.jsonl", check=check_record)
             store.reconcile(self.records)  # a kill between the two appends loses nothing
         history = store.history()
         if not self.spec.learn_from_all_frameworks:
@@ -181,10 +188,15 @@ class Session:
             if self._restore_cursor():
                 return S.DONE
         calibration = store.calibration()
-        if calibration is None or self.spec.recalibrate:
+        # `recalibrate` means at this session's start: a resumed session keeps its own calibration.
+        if calibration is None or (self.spec.recalibrate and calibration.get("session_id") != self.session_id):
             return S.CALIBRATE
         self.cursor.baseline_pitch_deg = float(calibration["baseline_pitch_deg"])
         self._last_info = {**self._last_info, "calibration": "reused"}
+        if self.resumed:
+            self._restore_device()
+        else:
+            self._checkpoint("start")
         return S.LAP_START
 
     def _calibrate(self) -> State:
@@ -192,6 +204,7 @@ class Session:
         self.parts.participant.begin_task("level_ground_walking", first_level.environment if first_level else "indoor")
         window = self.parts.device.read_pelvis_imu(self.spec.calibration_s, "calibration")
         baseline = calibrate_baseline_deg(window)
+        self._checkpoint("start")  # before the calibration is saved: a resume that reuses it restores this
         self.parts.store.save_calibration(
             {
                 "baseline_pitch_deg": baseline,
@@ -219,9 +232,12 @@ class Session:
             self._episode_done_at = None
             return S.TASK_END
         self.parts.participant.begin_task(task.name, task.environment)
+        # The participant walks the setting carried over (a fresh or resumed device is at zero).
+        self.parts.device.apply(c.params)
         if c.resume_in_episode:
             c.resume_in_episode = False
-            self._capture_context()
+            if not self._reuse_context():
+                self._capture_context(recaptured=True)
             return S.ITERATION
         self.parts.device.walk(self.spec.task_walk_s, self._label())
         if self.parts.participant.wants_episode(c.params, self._label()):
@@ -308,6 +324,9 @@ class Session:
             },
             timestamp=_now(),
         ).to_dict()
+        if c.recaptured:  # a real participant's resumed episode: its frame and pitch were taken anew
+            rec["context"] = {"recaptured": True}
+        self._checkpoint(label)  # before the record, so no record lacks the device state after it
         # Durable first (run file, then participant history), learn second.
         self._writer.append(rec)
         if self.spec.sigkill_after_records == len(self.records) + 1:
@@ -330,6 +349,7 @@ class Session:
         c = self.cursor
         if (c.lap, c.task_index) not in self._done_tasks:
             self._done_tasks.add((c.lap, c.task_index))
+            self._checkpoint(f"{self._label()}/end")
             self._progress.append(
                 {
                     "lap": c.lap,
@@ -398,13 +418,71 @@ class Session:
     def _label(self) -> str:
         return f"L{self.cursor.lap}/T{self.cursor.task_index}"
 
-    def _capture_context(self) -> None:
-        """Frame + pelvis pitch for the episode; the loop reuses them (thesis §3.6.9)."""
+    def _capture_context(self, recaptured: bool = False) -> None:
+        """Frame + pelvis pitch for the episode; the loop reuses them (thesis §3.6.9). Written to
+        episodes.jsonl before the episode's first record, so a resumed episode reuses them."""
         c, p = self.cursor, self.parts
         label = f"{self._label()}/E"
         c.frame = p.camera.capture(label, c.task_name)
         window = p.device.read_pelvis_imu(self.spec.imu_capture_s, label)
         c.pitch_rel_deg = mean_pitch_deg(window) - c.baseline_pitch_deg
+        c.recaptured = recaptured
+        frame_file = None
+        if c.frame is not None and self._replayable:  # a real participant's episode is never replayed
+            frame_file = f"frames/L{c.lap}_T{c.task_index}_E{c.episode}.png"
+            _write_png(self.run_dir / frame_file, c.frame)
+        self._episodes.append(
+            {
+                "lap": c.lap,
+                "task_index": c.task_index,
+                "task": c.task_name,
+                "episode": c.episode,
+                "pitch_rel_deg": c.pitch_rel_deg,
+                "frame": frame_file,
+                "frame_source": None if c.frame is None else c.frame.source,
+                "recaptured": recaptured,
+                "device_t_s": p.device.state().get("t_s"),
+                "timestamp": _now(),
+            }
+        )
+
+    def _reuse_context(self) -> bool:
+        """Continue a resumed episode from its persisted context; False when there is none to
+        reuse (a real participant has moved on since; or the run predates episodes.jsonl)."""
+        c = self.cursor
+        if not self._replayable:
+            return False
+        key = (c.lap, c.task_index, c.episode)
+        episodes = read_jsonl(self.run_dir / "episodes.jsonl")
+        saved = next((e for e in reversed(episodes) if (e["lap"], e["task_index"], e["episode"]) == key), None)
+        if saved is None:
+            return False
+        c.pitch_rel_deg = float(saved["pitch_rel_deg"])
+        c.frame = None
+        if saved["frame"] is not None:
+            c.frame = Frame(load_image(self.run_dir / saved["frame"]).rgb, saved["frame_source"])
+        c.recaptured = bool(saved["recaptured"])
+        return True
+
+    @property
+    def _replayable(self) -> bool:
+        """A simulated participant's session can be continued exactly; a person's cannot."""
+        return getattr(self.parts.participant, "kind", None) != "human"
+
+    def _checkpoint(self, at: str) -> None:
+        """Note the device state at a step a resumed session may continue from (None: a real device)."""
+        state = self.parts.device.checkpoint()
+        if state is not None:
+            self._device_log.append({"at": at, "device": state})
+
+    def _restore_device(self) -> None:
+        """A simulated session's device continues from where the killed run had left it (clock,
+        ramp, gait), so everything after happens at the same simulated times."""
+        if not self._replayable:
+            return
+        saved = {line["at"]: line["device"] for line in read_jsonl(self.run_dir / "device.jsonl")}
+        if self._resume_at in saved:
+            self.parts.device.restore(saved[self._resume_at])
 
     def _episode_end(self, likert: int) -> str | None:
         c, policy = self.cursor, self.parts.policy
@@ -421,7 +499,7 @@ class Session:
     def _restore_cursor(self) -> bool:
         """Position the cursor after the last durable step; True when the run had finished."""
         c = self.cursor
-        progress = read_jsonl(self.run_dir / "progress.jsonl")
+        progress = read_jsonl(self.run_dir / "progress.jsonl", check=check_progress)
         self._done_tasks = {(p["lap"], p["task_index"]) for p in progress}
         calibration = self.parts.store.calibration()
         if calibration is not None:
@@ -431,12 +509,14 @@ class Session:
         if last_progress:
             c.params = Params.from_dict(last_progress["params"])
             c.episode = int(last_progress["episode"])
+            self._resume_at = f"L{last_progress['lap']}/T{last_progress['task_index']}/end"
             c.lap, c.task_index = self._next_position(last_progress["lap"], last_progress["task_index"])
         if last_rec and (last_rec["lap"], last_rec["task_index"]) not in self._done_tasks:
             c.lap, c.task_index = last_rec["lap"], last_rec["task_index"]
             c.params = Params.from_dict(last_rec["params_after"])
             c.episode = last_rec["episode"]
             c.iteration = last_rec["iteration"]
+            self._resume_at = f"L{c.lap}/T{c.task_index}/I{c.iteration}"
             c.resume_in_episode = last_rec["episode_end"] is None
             if not c.resume_in_episode:
                 self._episode_done_at = (c.lap, c.task_index)
@@ -492,6 +572,17 @@ class Session:
 
 def _now() -> str:
     return datetime.now(UTC).isoformat(timespec="microseconds")
+
+
+def _write_png(path: Path, frame: Frame) -> None:
+    """Lossless, so a resumed episode shows the interpreter the very same pixels."""
+    from PIL import Image
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "wb") as fh:  # durable before episodes.jsonl names it
+        Image.fromarray(frame.rgb).save(fh, format="PNG")
+        fh.flush()
+        os.fsync(fh.fileno())
 
 
 def _write_json(path: Path, data: dict[str, Any]) -> None:
