@@ -25,3 +25,9 @@ class Device(Protocol):
         """Control-loop statistics for the session summary (empty without a loop)."""
 
     def state(self) -> dict[str, Any]: ...
+
+    def checkpoint(self) -> dict[str, Any] | None:
+        """What a resumed session needs to continue exactly here (None: cannot be replayed)."""
+
+    def restore(self, checkpoint: dict[str, Any]) -> None:
+        """Continue from a checkpoint taken by an earlier process of the same run."""

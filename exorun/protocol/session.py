@@ -29,10 +29,10 @@ from exorun.perception.audio import write_wav
 from exorun.perception.camera import FrameSource, load_image
 from exorun.perception.pitch import calibrate_baseline_deg, mean_pitch_deg
 from exorun.protocol.states import TERMINAL, Event, State, check_transition, make_event
-from exorun.tracking.jsonl import JsonlWriter, read_jsonl
+from exorun.tracking.jsonl import JsonlWriter, read_json, read_jsonl
 from exorun.tracking.records import Interaction, record_id
 from exorun.tracking.store import ParticipantStore
-from exorun.tracking.validate import check_progress, check_record
+from exorun.tracking.validate import check_progress, check_record, check_session
 from exorun.types import Frame, Params
 
 S = State
@@ -553,7 +553,7 @@ class Session:
 
     def _load_or_make_session_id(self, meta_path: Path) -> str:
         if meta_path.exists():
-            return json.loads(meta_path.read_text())["session_id"]
+            return read_json(meta_path, check=check_session)["session_id"]
         stamp = datetime.now(UTC).strftime("%Y%m%dT%H%M%S")
         sid = f"{self.spec.participant_id}-{self.spec.framework}-{stamp}-{uuid.uuid4().hex[:6]}"
         self.run_dir.mkdir(parents=True, exist_ok=True)

@@ -135,6 +135,8 @@ JSONL_CHECKS: dict[str, Check | None] = {
     "history.jsonl": check_record,
     "progress.jsonl": check_progress,
     "events.jsonl": None,
+    "episodes.jsonl": None,  # parsed (JSON objects, no NaN); read back only by a resume
+    "device.jsonl": None,
     "questionnaires.jsonl": check_questionnaire,
 }
 JSON_CHECKS: dict[str, Check | None] = {
