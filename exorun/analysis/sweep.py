@@ -5,6 +5,7 @@ bootstrap CI over its jobs. Runs as a Hydra callback after every multirun, and a
 from __future__ import annotations
 
 import json
+import sys
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -141,15 +142,20 @@ def sweep_table(out: Mapping[str, Any]) -> Table:
 
 
 class SweepCallback(Callback):
-    """Before a multirun: create the MLflow experiment once (parallel jobs on one SQLite file
-    race on schema creation). After it: the sweep summary table."""
+    """Before a multirun: open the MLflow store and create the experiment once, under the
+    store's creation lock (see `exorun.tracking.mlflow_tracker`). After it: the sweep summary table."""
 
     def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
         tracking = config.get("tracking")
         if tracking is not None and tracking.get("kind") == "mlflow":
+            from exorun.errors import ExorunError
             from exorun.factory import resolve_uri
 
-            prepare_experiment(resolve_uri(str(tracking.uri), Path.cwd()), str(tracking.experiment))
+            try:
+                prepare_experiment(resolve_uri(str(tracking.uri), Path.cwd()), str(tracking.experiment))
+            except ExorunError as exc:  # a stuck store: no job could log to it, so start none
+                print(f"exorun: {type(exc).__name__}: {exc}", file=sys.stderr)
+                raise SystemExit(2) from None
 
     def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
         sweep_dir = Path(config.hydra.sweep.dir)
@@ -162,9 +168,8 @@ class SweepCallback(Callback):
             console.print(f"sweep summary: {sweep_dir / 'sweep_summary.md'}", soft_wrap=True)
 
 
-def prepare_experiment(uri: str, name: str) -> None:
-    from mlflow import MlflowClient
+def prepare_experiment(uri: str, name: str) -> str:
+    """The experiment's id, creating the store and the experiment if needed."""
+    from exorun.tracking.mlflow_tracker import open_experiment
 
-    from exorun.tracking.mlflow_tracker import experiment_id
-
-    experiment_id(MlflowClient(tracking_uri=uri), uri, name)
+    return open_experiment(uri, name)[1]

@@ -1,24 +1,59 @@
 """MLflow tracking: one run per session, batched so logging stays a small share of run time.
 
 The JSONL records are the source of truth; MLflow is a view of them. Iteration metrics are
-buffered and sent with `log_batch` at lap ends, and a resumed session first sends whatever
-the killed process had not (counted from the run's own metric history).
+buffered and sent with `log_batch` at lap ends.
+
+Integrity under concurrency and kills:
+
+- Opening a SQLite store the first time creates its schema (dozens of Alembic migrations).
+  Two processes doing that at once leave it stuck mid-migration for good, so every client
+  (session trackers, the sync, the sweep callback, a study's parent run) opens the store
+  and creates the experiment under `store_lock`, an `fcntl.flock` on `<db>.lock` beside the
+  database. Only that: runs are created and logged outside it, so sweep jobs log in parallel.
+- A run that already exists (a resumed session, `exorun-sync`) is repaired, not trusted: the
+  params, tags, metric steps and artifacts it lacks are sent, nothing it has is sent twice,
+  and only then is its terminal status set. A kill at any point is repaired by the next sync.
+
+Test-only crash hook: with `EXORUN_SYNC_KILL_AT=<point>` in the environment, the process
+logging the run SIGKILLs itself at that point (see `KILL_POINTS`), so tests can leave a run
+exactly as a kill there would. It is meant for the detached sync (`exorun-sync`), but any
+process logging through `MlflowTracker` honours it; never set it outside tests.
 """
 
 from __future__ import annotations
 
+import contextlib
+import fcntl
 import json
+import os
 import queue
+import re
+import signal
 import subprocess
 import threading
 import time
 import warnings
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from datetime import datetime
 from pathlib import Path
 from typing import Any
 
 from omegaconf import DictConfig, OmegaConf
+
+from exorun.errors import CorruptFileError, ExorunError
+
+RUN_ID_FILE = "mlflow_run_id"
+KILL_AT_ENV = "EXORUN_SYNC_KILL_AT"
+KILL_POINTS = (
+    "after_create_run",  # the run exists, its id is on disk, it has no params yet
+    "after_params",  # params logged, no metrics
+    "after_metrics_batch",  # the first metric batch is in, the rest (laps) is not
+    "before_set_terminated",  # everything logged, the run still RUNNING
+    "before_mark_synced",  # the run is complete in MLflow, mlflow_sync.json not yet written
+)
+# MLflow's stores name runs by uuid4().hex; anything else in the file is damage.
+_RUN_ID = re.compile(r"[0-9a-f]{32}")
+MetricRow = tuple[str, float, int, int]  # key, value, timestamp (ms), step
 
 _prefetch: threading.Thread | None = None
 
@@ -82,9 +117,96 @@ def sqlite_path(uri: str) -> Path | None:
     return Path(uri[len(SQLITE_PREFIX) :]) if uri.startswith(SQLITE_PREFIX) else None
 
 
+class StoreError(ExorunError):
+    """The MLflow store cannot be opened; the message names it and says what to do."""
+
+
+def kill_point(name: str) -> None:
+    """Test-only: SIGKILL this process here when `EXORUN_SYNC_KILL_AT` names this point."""
+    assert name in KILL_POINTS, name
+    if os.environ.get(KILL_AT_ENV) == name:
+        os.kill(os.getpid(), signal.SIGKILL)
+
+
+@contextlib.contextmanager
+def store_lock(uri: str) -> Iterator[None]:
+    """Hold an exclusive `flock` on `<db>.lock` beside a SQLite store (a no-op for other
+    backends, which create their schema once, server-side). The kernel drops it when the
+    holder dies, so a killed process never leaves the store locked."""
+    db = sqlite_path(uri)
+    if db is None:
+        yield
+        return
+    db.parent.mkdir(parents=True, exist_ok=True)
+    with open(db.with_name(db.name + ".lock"), "a") as fh:
+        fcntl.flock(fh, fcntl.LOCK_EX)
+        yield  # closing the file releases the lock
+
+
+def open_experiment(uri: str, name: str) -> tuple[Any, str]:
+    """A client of the store at `uri` and the experiment's id. Constructing the client opens
+    the store (creating its schema on first use), so both happen under `store_lock`, with the
+    experiment's creation. A SQLite store that cannot be opened is a `StoreError`."""
+    from mlflow import MlflowClient
+
+    with store_lock(uri):
+        try:
+            client = MlflowClient(tracking_uri=uri)
+            return client, experiment_id(client, uri, name)
+        except Exception as exc:
+            db = sqlite_path(uri)
+            if db is None:
+                raise
+            raise store_error(db, exc) from exc
+
+
+def stuck_migration(db: Path) -> list[str]:
+    """Tables an interrupted schema migration left in `db` (Alembic's `_alembic_tmp_*`)."""
+    import sqlite3  # only when a store failed to open
+
+    try:
+        with contextlib.closing(sqlite3.connect(f"file:{db}?mode=ro", uri=True)) as con:
+            rows = con.execute(
+                "SELECT name FROM sqlite_master WHERE type = 'table' AND name GLOB '_alembic_tmp_*'"
+            ).fetchall()
+    except sqlite3.Error:
+        return []
+    return sorted(name for (name,) in rows)
+
+
+def store_error(db: Path, exc: Exception) -> StoreError:
+    first_line = (str(exc).strip().splitlines() or [type(exc).__name__])[0][:300]
+    leftovers = stuck_migration(db)
+    if leftovers:
+        return StoreError(
+            f"The MLflow store {db} is stuck in the middle of a schema migration (it holds "
+            f"{', '.join(leftovers)}, left by an interrupted migration or by two processes that created it at "
+            f"once), so MLflow cannot open it. Move it aside (`mv {db} {db}.stuck`); the next run creates a fresh "
+            "store. Every run's records are intact on disk: `exorun-sync <run dir>` logs any of them again. "
+            f"MLflow said: {first_line}"
+        )
+    return StoreError(
+        f"MLflow could not open its store {db}: {first_line}. The run's records are intact on disk; once "
+        "the store opens again (or after moving it aside for a fresh one), `exorun-sync <run dir>` logs them."
+    )
+
+
+def read_run_id(path: Path) -> str:
+    """The id in `mlflow_run_id`, or `CorruptFileError` when the file holds anything else."""
+    text = path.read_text(encoding="utf-8", errors="replace").strip()
+    if not _RUN_ID.fullmatch(text):
+        raise CorruptFileError(
+            f"{path} is invalid: it should hold one MLflow run id (32 hex digits) but holds {text[:40]!r}"
+            f"{' (truncated?)' if re.fullmatch(r'[0-9a-f]{0,31}', text) else ''}. Delete it and run "
+            f"`exorun-sync {path.parent}`: the sync finds the run by its session_id tag, or logs it anew."
+        )
+    return text
+
+
 def experiment_id(client: Any, uri: str, name: str) -> str:
-    """The experiment's id, creating it if needed. On a SQLite store its artifacts go beside
-    the database (outputs/mlartifacts), not into ./mlruns of whatever directory exorun ran in."""
+    """The experiment's id, creating it if needed (call it through `open_experiment`). On a
+    SQLite store its artifacts go beside the database (outputs/mlartifacts), not into ./mlruns
+    of whatever directory exorun ran in."""
     exp = client.get_experiment_by_name(name)
     if exp is not None:
         return exp.experiment_id
@@ -99,9 +221,28 @@ def experiment_id(client: Any, uri: str, name: str) -> str:
         return exp.experiment_id
 
 
+def iteration_metrics(record: Mapping[str, Any], step: int) -> list[MetricRow]:
+    """One interaction record as (key, value, timestamp ms, step) metrics."""
+    ts = int(1000 * datetime.fromisoformat(record["timestamp"]).timestamp())
+    after = record["params_after"]
+    return [
+        (key, float(value), ts, step)
+        for key, value in (
+            ("likert", record["likert"]),
+            ("reward", record["reward"]),
+            ("scale_pct", after["scale_pct"]),
+            ("delay_s", after["delay_s"]),
+            ("interpreter_latency_s", record["latency_s"]["interpreter"]),
+        )
+    ]
+
+
 class MlflowTracker:
     """Every MLflow call runs on one worker thread, in order, so the session never waits on
-    the tracking backend (import ≈0.7 s, SQLite commits, HTTP); `finish` drains the queue."""
+    the tracking backend (import ≈0.7 s, SQLite commits, HTTP); `finish` drains the queue.
+
+    `start(..., resumed=True)` reopens the run this directory logged to before (a resumed
+    session, `exorun-sync`) and repairs it: see the module docstring."""
 
     def __init__(
         self,
@@ -135,53 +276,52 @@ class MlflowTracker:
         self.run_id: str | None = None
         self.started = threading.Event()
         self.error: BaseException | None = None
-        self._pending: list[tuple[str, float, int, int]] = []
+        self._pending: list[MetricRow] = []
+        # A resumed run: the metric steps it already has, per key (fetched on first use), so
+        # nothing is sent twice. None for a fresh session's run: it has nothing yet.
+        self._have: dict[str, set[int]] | None = None
+        self._resumed = False
         self._queue: queue.Queue[Callable[[], None] | None] = queue.Queue()
         self._client: Any = None
+        self._experiment_id = ""
         prefetch_mlflow()
         self._worker = threading.Thread(target=self._work, name="exorun-mlflow", daemon=True)
         self._worker.start()
 
     # -- session side: enqueue only -----------------------------------------------------
     def start(self, session_id: str, resumed: bool = False) -> None:
+        self._resumed = resumed
         self._write_manifest(session_id, "RUNNING")
         self._queue.put(lambda: self._start(session_id, resumed))
 
     def catch_up(self, records: list[dict[str, Any]]) -> None:
-        self._queue.put(lambda: self._catch_up(list(records)))
+        batch = [m for step, rec in enumerate(records, start=1) for m in iteration_metrics(rec, step)]
+        self._queue.put(lambda: self._log_metrics(batch))
 
     def log_iteration(self, record: dict[str, Any], step: int) -> None:
-        ts = int(1000 * datetime.fromisoformat(record["timestamp"]).timestamp())
-        after = record["params_after"]
-        for key, value in (
-            ("likert", record["likert"]),
-            ("reward", record["reward"]),
-            ("scale_pct", after["scale_pct"]),
-            ("delay_s", after["delay_s"]),
-            ("interpreter_latency_s", record["latency_s"]["interpreter"]),
-        ):
-            self._pending.append((key, float(value), ts, step))
+        self._pending.extend(iteration_metrics(record, step))
 
-    def log_lap(self, lap: int, metrics: Mapping[str, Any], once: bool = False) -> None:
-        """`once`: skip a lap the run already has (re-syncing a run from its files)."""
+    def log_lap(self, lap: int, metrics: Mapping[str, Any]) -> None:
         ts = int(time.time() * 1000)
-        batch = [(f"lap_{key}", float(value), ts, lap) for key, value in metrics.items() if value is not None]
-        if once:
-            self._send_pending()
-            self._queue.put(lambda: self._log_lap_once(lap, batch))
-            return
-        self._pending.extend(batch)
+        self._pending.extend(
+            (f"lap_{key}", float(value), ts, lap) for key, value in metrics.items() if value is not None
+        )
         self._send_pending()
 
     def finish(
         self, status: str, summary: dict[str, Any] | None = None, timeout_s: float = 60.0, warn: bool = True
     ) -> None:
+        if self._resumed and status == "FINISHED" and summary is not None:
+            # A resumed session re-enters no lap it had finished, and the killed process may
+            # not have sent those laps: send every lap (what the run has is skipped).
+            for key, metrics in summary.get("laps", {}).items():
+                self.log_lap(int(key.removeprefix("lap_")), metrics)
         self._send_pending()
         self._write_manifest(None, status)
         self._queue.put(lambda: self._finish(status))
         self._queue.put(None)
         self._worker.join(timeout_s)
-        if self.error is None and self.launch_dir is not None and not self._worker.is_alive():
+        if self.launch_dir is not None and self.complete:
             from exorun.tracking.jsonl import iter_jsonl
             from exorun.tracking.sync import mark_synced
 
@@ -193,6 +333,11 @@ class MlflowTracker:
                 f"{self.run_dir}: log them again with `exorun-sync {self.run_dir}`.",
                 stacklevel=2,
             )
+
+    @property
+    def complete(self) -> bool:
+        """MLflow has everything this tracker was given (only true once `finish` has drained it)."""
+        return self.error is None and self.run_id is not None and not self._worker.is_alive()
 
     def describe(self) -> str:
         if self.error is not None or self.run_id is None:
@@ -229,9 +374,7 @@ class MlflowTracker:
             prefetch_mlflow()
             assert _prefetch is not None
             _prefetch.join()
-            from mlflow import MlflowClient
-
-            self._client = MlflowClient(tracking_uri=self.uri)
+            self._client, self._experiment_id = open_experiment(self.uri, self.experiment)
         return self._client
 
     def _start(self, session_id: str, resumed: bool) -> None:
@@ -242,51 +385,120 @@ class MlflowTracker:
 
     def _create_or_reopen(self, session_id: str, resumed: bool) -> None:
         client = self._client_()  # first: it waits for the prefetching import
-        from mlflow.entities import Param
-
-        id_file = self.run_dir / "mlflow_run_id"
-        if resumed and id_file.exists():
-            self.run_id = id_file.read_text().strip()
-            client.update_run(self.run_id, status="RUNNING")
-            return
         tags = {**self.tags, "session_id": session_id}
         tags.setdefault("git_commit", git_commit(Path.cwd()))
         if self.parent is not None:
             self.parent.started.wait(120)
             if self.parent.run_id:
                 tags["mlflow.parentRunId"] = self.parent.run_id
-        run = client.create_run(experiment_id(client, self.uri, self.experiment), run_name=self.run_name, tags=tags)
+        if resumed:
+            self._have = {}  # the run may hold any part of what is sent again: send each step once
+        run = self._existing_run(client, session_id) if resumed else None
+        if run is not None:
+            self.run_id = run.info.run_id
+            if not (self.run_dir / RUN_ID_FILE).exists():  # found by its session_id tag
+                _write_atomic(self.run_dir / RUN_ID_FILE, self.run_id)
+            self._log_params(client, {k: v for k, v in self.params.items() if k not in run.data.params})
+            self._log_tags(client, {k: v for k, v in tags.items() if k not in run.data.tags})
+            client.update_run(self.run_id, status="RUNNING")
+            return
+        run = client.create_run(self._experiment_id, run_name=self.run_name, tags=tags)
         self.run_id = run.info.run_id
-        id_file.write_text(self.run_id)
-        params = [Param(k, v[:6000]) for k, v in self.params.items()]
-        for i in range(0, len(params), 100):  # log_batch takes at most 100 params a request
-            client.log_batch(self.run_id, params=params[i : i + 100])
+        _write_atomic(self.run_dir / RUN_ID_FILE, self.run_id)
+        kill_point("after_create_run")
+        self._log_params(client, self.params)
+        kill_point("after_params")
 
-    def _catch_up(self, records: list[dict[str, Any]]) -> None:
-        logged = len(self._client_().get_metric_history(self.run_id, "likert"))
-        for step, rec in enumerate(records[logged:], start=logged + 1):
-            self.log_iteration(rec, step)
-        batch, self._pending = self._pending, []
-        self._log_metrics(batch)
+    def _existing_run(self, client: Any, session_id: str) -> Any:
+        """The run this directory logged to before, if this store has it: by the id on disk,
+        else by its session_id tag (a kill between `create_run` and writing the id)."""
+        from mlflow.exceptions import MlflowException
 
-    def _log_metrics(self, batch: list[tuple[str, float, int, int]]) -> None:
-        self._client_()  # first: it waits for the prefetching import
+        id_file = self.run_dir / RUN_ID_FILE
+        if id_file.exists():
+            try:
+                return client.get_run(read_run_id(id_file))
+            except MlflowException as exc:
+                if exc.error_code != "RESOURCE_DOES_NOT_EXIST":
+                    raise
+                return None  # logged to another store (one moved aside, `exorun-sync --uri`): log it anew
+        if "'" in session_id:  # not expressible in a filter string; ids exorun makes never hold one
+            return None
+        query = f"tags.session_id = '{session_id}'"
+        found = client.search_runs([self._experiment_id], filter_string=query, max_results=1)
+        return found[0] if found else None
+
+    def _log_params(self, client: Any, params: Mapping[str, str]) -> None:
+        from mlflow.entities import Param
+
+        items = [Param(k, v[:6000]) for k, v in params.items()]
+        for i in range(0, len(items), 100):  # log_batch takes at most 100 params a request
+            client.log_batch(self.run_id, params=items[i : i + 100])
+
+    def _log_tags(self, client: Any, tags: Mapping[str, str]) -> None:
+        from mlflow.entities import RunTag
+
+        items = [RunTag(k, v) for k, v in tags.items()]
+        for i in range(0, len(items), 100):
+            client.log_batch(self.run_id, tags=items[i : i + 100])
+
+    def _log_metrics(self, batch: list[MetricRow]) -> None:
+        client = self._client_()  # first: it waits for the prefetching import
         from mlflow.entities import Metric
 
+        if self._have is not None:
+            batch = self._not_yet_logged(client, batch)
         metrics = [Metric(k, v, ts, step) for k, v, ts, step in batch]
         for i in range(0, len(metrics), 1000):
-            self._client_().log_batch(self.run_id, metrics=metrics[i : i + 1000])
+            client.log_batch(self.run_id, metrics=metrics[i : i + 1000])
+            kill_point("after_metrics_batch")
 
-    def _log_lap_once(self, lap: int, batch: list[tuple[str, float, int, int]]) -> None:
-        if batch and lap not in {m.step for m in self._client_().get_metric_history(self.run_id, batch[0][0])}:
-            self._log_metrics(batch)
+    def _not_yet_logged(self, client: Any, batch: list[MetricRow]) -> list[MetricRow]:
+        """The metrics of `batch` whose (key, step) the resumed run lacks, each once: every
+        exorun metric has one value per step (an interaction's index, or a lap)."""
+        assert self._have is not None
+        out = []
+        for metric in batch:
+            key, step = metric[0], metric[3]
+            if key not in self._have:
+                self._have[key] = {m.step for m in client.get_metric_history(self.run_id, key)}
+            if step not in self._have[key]:
+                self._have[key].add(step)
+                out.append(metric)
+        return out
 
     def _finish(self, status: str) -> None:
         client = self._client_()
+        # A resumed run may hold some artifacts already, or an older copy of a file that grew
+        # since (a killed session's interactions.jsonl): send only what is missing or differs
+        # in size. A directory goes as a whole; its files that did not change are overwritten
+        # with themselves.
+        have = self._artifact_sizes(client) if self._have is not None else {}
         for name in self.artifacts:
             path = self.run_dir / name
             if path.is_file():
-                client.log_artifact(self.run_id, str(path))
+                if have.get(name) != path.stat().st_size:
+                    client.log_artifact(self.run_id, str(path))
             elif path.is_dir():
-                client.log_artifacts(self.run_id, str(path), artifact_path=name)
+                files = (f for f in path.rglob("*") if f.is_file())
+                if any(have.get(f.relative_to(self.run_dir).as_posix()) != f.stat().st_size for f in files):
+                    client.log_artifacts(self.run_id, str(path), artifact_path=name)
+        kill_point("before_set_terminated")
         client.set_terminated(self.run_id, status=status)
+
+    def _artifact_sizes(self, client: Any, path: str | None = None) -> dict[str, int]:
+        """Every artifact file of the run under `path`, by its path, with its size."""
+        sizes: dict[str, int] = {}
+        for info in client.list_artifacts(self.run_id, path):
+            if info.is_dir:
+                sizes.update(self._artifact_sizes(client, info.path))
+            else:
+                sizes[info.path] = int(info.file_size or 0)
+        return sizes
+
+
+def _write_atomic(path: Path, text: str) -> None:
+    """Write `path` so a reader (or a process killed mid-write) sees all of it or none."""
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)

@@ -8,8 +8,14 @@ logs the finished run through the same `MlflowTracker` the foreground mode uses.
 records are the source of truth either way, so `exorun-sync RUN_DIR` can (re-)log any run:
 one whose background logging failed, or one killed before it could start it.
 
-Syncing is idempotent: it reuses the run id in `mlflow_run_id`, sends only the iterations
-the run does not yet have, and marks completion in `mlflow_sync.json`.
+Syncing is idempotent and repairs what a kill left half done: it reopens the run named in
+`mlflow_run_id` (or, if a kill came before that file was written, the run with the session's
+`session_id` tag), sends only the params, tags, metric steps and artifacts the run lacks,
+sets the terminal status last, and only then writes `mlflow_sync.json`. Two syncs of one run
+directory take turns (an `flock` on the directory), so they never create two runs for it.
+Every file read back here (`mlflow.json`, `mlflow_sync.json`, `mlflow_run_id`, the records)
+is validated; a damaged one is a `CorruptFileError` naming it, which `exorun-sync` prints as
+one line, exiting 2.
 """
 
 from __future__ import annotations
@@ -17,7 +23,6 @@ from __future__ import annotations
 import argparse
 import contextlib
 import fcntl
-import json
 import os
 import subprocess
 import sys
@@ -28,7 +33,10 @@ from typing import Any, Protocol
 
 from omegaconf import OmegaConf
 
-from exorun.tracking.mlflow_tracker import sqlite_path
+from exorun.errors import ConfigError, CorruptFileError, ExorunError
+from exorun.tracking.jsonl import Problem, read_json, write_json_atomic
+from exorun.tracking.mlflow_tracker import RUN_ID_FILE, kill_point, read_run_id
+from exorun.tracking.validate import MANIFEST_STATUSES, check_manifest
 
 MANIFEST = "mlflow.json"
 DONE = "mlflow_sync.json"
@@ -60,11 +68,42 @@ def write_manifest(run: Tracked, status: str) -> None:
         "launch_dir": str(run.launch_dir),
         "status": status,
     }
-    _write_json(run.run_dir / MANIFEST, manifest)
+    write_json_atomic(run.run_dir / MANIFEST, manifest)
+
+
+def read_manifest(run_dir: Path) -> dict[str, Any]:
+    """`mlflow.json`, validated: anything wrong with it is a `CorruptFileError` naming it."""
+    return read_json(run_dir / MANIFEST, check=check_manifest)
+
+
+def check_sync_marker(done: dict[str, Any]) -> list[Problem]:
+    """What `mark_synced` writes; extra keys are allowed (a newer exorun may add some)."""
+    expected = {"run_id": str, "status": str, "uri": str, "iterations": int, "synced_at": str}
+    problems = [
+        Problem(key, f"should be a {kind.__name__}")
+        for key, kind in expected.items()
+        if not isinstance(done.get(key), kind) or isinstance(done.get(key), bool)
+    ]
+    if not problems and done["status"] not in MANIFEST_STATUSES:
+        problems.append(Problem("status", f"{done['status']!r} is not one of {', '.join(MANIFEST_STATUSES)}"))
+    return problems
+
+
+def read_sync_marker(run_dir: Path) -> dict[str, Any] | None:
+    """`mlflow_sync.json` (None when the run is not marked synced), validated like the manifest."""
+    path = run_dir / DONE
+    if not path.exists():
+        return None
+    try:
+        return read_json(path, check=check_sync_marker)
+    except CorruptFileError as exc:
+        raise CorruptFileError(f"{exc} `exorun-sync {run_dir}` logs the run again and rewrites it.") from None
 
 
 def mark_synced(run_dir: Path, run_id: str | None, status: str, uri: str, iterations: int) -> dict[str, Any]:
-    """`mlflow_sync.json`: MLflow has the whole run (`exorun-sync DIR` skips it)."""
+    """`mlflow_sync.json`: MLflow has the whole run (`exorun-sync DIR` skips it). Written last,
+    once MLflow has everything, so a kill before it leaves the run pending, never falsely done."""
+    kill_point("before_mark_synced")
     done = {
         "run_id": run_id,
         "status": status,
@@ -72,14 +111,8 @@ def mark_synced(run_dir: Path, run_id: str | None, status: str, uri: str, iterat
         "iterations": iterations,
         "synced_at": datetime.now(UTC).isoformat(timespec="milliseconds"),
     }
-    _write_json(run_dir / DONE, done)
+    write_json_atomic(run_dir / DONE, done)
     return done
-
-
-def _write_json(path: Path, obj: Mapping[str, Any]) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(json.dumps(obj, indent=2, sort_keys=True))
-    os.replace(tmp, path)
 
 
 class BackgroundTracker:
@@ -136,74 +169,102 @@ def spawn_sync(run_dir: Path) -> int:
 
 
 @contextlib.contextmanager
-def store_lock(uri: str) -> Iterator[None]:
-    """Serialise syncs on one SQLite file: concurrent first writers race on MLflow's schema
-    creation, and later ones on the file lock."""
-    db = sqlite_path(uri)
-    if db is None:
+def run_lock(run_dir: Path) -> Iterator[None]:
+    """One sync of `run_dir` at a time (a background one and a manual `exorun-sync` may
+    overlap): the second waits, then finds the run complete. An `flock` on the directory
+    itself, not the session's `.exorun.lock`, which the session may hold while its sync starts."""
+    fd = os.open(run_dir, os.O_RDONLY)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)
         yield
-        return
-    lock_path = db.with_suffix(".sync.lock")
-    lock_path.parent.mkdir(parents=True, exist_ok=True)
-    with open(lock_path, "a") as fh:
-        fcntl.flock(fh, fcntl.LOCK_EX)
-        try:
-            yield
-        finally:
-            fcntl.flock(fh, fcntl.LOCK_UN)
+    finally:
+        os.close(fd)  # releases the lock
 
 
 def sync_run(run_dir: Path, uri: str | None = None) -> dict[str, Any]:
-    """Log (or complete) the run in `run_dir` from its files; returns what `mlflow_sync.json` says."""
+    """Log (or complete, or repair) the run in `run_dir` from its files; returns what
+    `mlflow_sync.json` says. A damaged file is a `CorruptFileError`, an unusable store a
+    `StoreError` (both `ExorunError`); MLflow failing otherwise is a `RuntimeError`."""
     from exorun.analysis.metrics import per_lap_metrics
-    from exorun.errors import ConfigError
     from exorun.tracking.jsonl import read_jsonl
     from exorun.tracking.mlflow_tracker import MlflowTracker, git_commit
+    from exorun.tracking.validate import check_record
 
-    manifest_path = run_dir / MANIFEST
-    if not manifest_path.exists():
+    if not (run_dir / MANIFEST).exists():
         raise ConfigError(
             f"{run_dir} has no {MANIFEST}: it is not an exorun session directory, or it ran with tracking=none."
         )
-    manifest = json.loads(manifest_path.read_text())
+    manifest = read_manifest(run_dir)
+    if (run_dir / RUN_ID_FILE).exists():
+        read_run_id(run_dir / RUN_ID_FILE)  # damaged: say so before touching MLflow
     uri = uri or manifest["uri"]
-    cfg = OmegaConf.load(run_dir / "config.yaml")
-    records = read_jsonl(run_dir / "interactions.jsonl")
+    cfg = _load_config(run_dir / "config.yaml")
+    records = read_jsonl(run_dir / "interactions.jsonl", check=check_record)
     # A manifest still RUNNING means the session never reached its end: it was killed.
     status = manifest["status"] if manifest["status"] != "RUNNING" else "KILLED"
     tags = {**manifest["tags"], "git_commit": git_commit(Path(manifest["launch_dir"]))}
-    with store_lock(uri):
+    with run_lock(run_dir):
         tracker = MlflowTracker(uri, manifest["experiment"], cfg, run_dir, tags, manifest["run_name"])
-        tracker.start(tags.get("session_id", run_dir.name), resumed=(run_dir / "mlflow_run_id").exists())
+        tracker.start(tags.get("session_id", run_dir.name), resumed=True)  # reopen and repair, if it exists
         tracker.catch_up(records)
         finished_laps = {r["lap"] for r in records} if status == "FINISHED" else set()
         for lap in sorted(finished_laps):
-            metrics = per_lap_metrics([r for r in records if r["lap"] == lap], lap)[f"lap_{lap}"]
-            tracker.log_lap(lap, metrics, once=True)
-        tracker.finish(status, warn=False)
-    if tracker.error is not None:
-        raise RuntimeError(f"MLflow logging of {run_dir} failed: {tracker.error}") from tracker.error
-    return mark_synced(run_dir, tracker.run_id, status, uri, len(records))
+            tracker.log_lap(lap, per_lap_metrics([r for r in records if r["lap"] == lap], lap)[f"lap_{lap}"])
+        tracker.finish(status, timeout_s=600, warn=False)
+        if isinstance(tracker.error, ExorunError):
+            raise tracker.error
+        if not tracker.complete:
+            why = tracker.error or "it did not finish within 10 minutes"
+            raise RuntimeError(f"MLflow logging of {run_dir} failed: {why}") from tracker.error
+        return mark_synced(run_dir, tracker.run_id, status, uri, len(records))
 
 
-def pending_runs(root: Path) -> list[Path]:
-    """Run directories under `root` that have a manifest but no completed sync."""
-    return sorted(p.parent for p in root.rglob(MANIFEST) if not (p.parent / DONE).exists())
+def _load_config(path: Path) -> Any:
+    try:
+        cfg = OmegaConf.load(path)
+    except FileNotFoundError:
+        raise CorruptFileError(f"{path} is missing: the run's config is needed to log its params.") from None
+    except Exception as exc:  # yaml's and OmegaConf's parse errors share no base class
+        what = " ".join(str(exc).split())[:200]
+        raise CorruptFileError(f"{path} is not a valid config ({what}); nothing was logged from this run.") from None
+    if not OmegaConf.is_dict(cfg):
+        raise CorruptFileError(f"{path} is not a valid config (not a mapping); nothing was logged from this run.")
+    return cfg
+
+
+def pending_runs(root: Path) -> tuple[list[Path], list[CorruptFileError]]:
+    """Run directories under `root` that have a manifest but no completed sync, and the
+    damaged `mlflow_sync.json` files found on the way (those runs are left alone)."""
+    pending, damaged = [], []
+    for manifest in sorted(root.rglob(MANIFEST)):
+        try:
+            if read_sync_marker(manifest.parent) is None:
+                pending.append(manifest.parent)
+        except CorruptFileError as exc:
+            damaged.append(exc)
+    return pending, damaged
+
+
+def one_line(exc: BaseException) -> str:
+    return " ".join(str(exc).split())
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Exit 0 when every run is in MLflow; 2 when a file or the store needs the operator
+    (printed as one line each, no traceback); 1 when MLflow failed otherwise."""
     parser = argparse.ArgumentParser(
         prog="exorun-sync",
-        description="Log exorun runs to MLflow from their files (idempotent). A run directory is "
-        "synced even if it was synced before; a parent directory syncs every run under it not yet synced.",
+        description="Log exorun runs to MLflow from their files (idempotent; a run left half-logged by a kill "
+        "is repaired). A run directory is synced even if it was synced before; a parent directory syncs every "
+        "run under it not yet synced.",
     )
     parser.add_argument("paths", nargs="+", type=Path, help="run directories, or directories containing them")
     parser.add_argument("--uri", help="tracking URI to log to instead of the one the run recorded")
     parser.add_argument("--quiet", action="store_true", help="no progress lines (the background mode)")
     args = parser.parse_args(argv)
-    from exorun.errors import ExorunError
 
     runs: list[Path] = []
+    rc = 0
     for path in args.paths:
         if not path.is_dir():
             print(f"exorun-sync: {path} is not a directory", file=sys.stderr)
@@ -214,21 +275,28 @@ def main(argv: list[str] | None = None) -> int:
             print(f"exorun-sync: no exorun run with MLflow tracking under {path}", file=sys.stderr)
             return 2
         else:
-            runs.extend(pending_runs(path))
-    if not runs:
+            pending, damaged = pending_runs(path)
+            runs.extend(pending)
+            for exc in damaged:
+                print(f"exorun-sync: {one_line(exc)}", file=sys.stderr)
+                rc = 2
+    if not runs and rc == 0:
         print(f"every run under {', '.join(map(str, args.paths))} is already in MLflow")
         return 0
-    failed = 0
     for run_dir in runs:
         try:
             done = sync_run(run_dir.resolve(), args.uri)
-        except (ExorunError, RuntimeError, OSError, ValueError) as exc:  # ValueError: a corrupt JSON file
-            failed += 1
-            print(f"exorun-sync: {run_dir}: {exc}", file=sys.stderr)
+        except ExorunError as exc:  # a damaged file or an unusable store: the operator's to fix
+            print(f"exorun-sync: {run_dir}: {one_line(exc)}", file=sys.stderr)
+            rc = 2
+            continue
+        except (RuntimeError, OSError, ValueError) as exc:
+            print(f"exorun-sync: {run_dir}: {one_line(exc)}", file=sys.stderr)
+            rc = max(rc, 1)
             continue
         if not args.quiet:
             print(f"{run_dir}: run {done['run_id']} {done['status']}, {done['iterations']} iterations → {done['uri']}")
-    return 1 if failed else 0
+    return rc
 
 
 if __name__ == "__main__":
