@@ -4,6 +4,7 @@ tracking URI off this machine needs `tracking.allow_remote=true`."""
 
 from __future__ import annotations
 
+import subprocess
 import threading
 from collections.abc import Iterator
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
@@ -23,6 +24,7 @@ from exorun.netloc import display, env_proxy, is_loopback
 from exorun.tracking.remote import check_tracking_uri, remote_reason
 from exorun.types import Frame, Params
 
+from .conftest import exorun_cmd
 from .fake_vlm import FakeVlm
 
 PROXY_VARS = ("HTTP_PROXY", "HTTPS_PROXY", "ALL_PROXY", "NO_PROXY")
@@ -229,3 +231,17 @@ def test_participant_data_is_private_to_its_owner(cli, tmp_path):
     for path in made:
         mode = path.stat().st_mode & 0o777
         assert mode == (0o700 if path.is_dir() else 0o600), (path, oct(mode))
+
+
+def test_sweeps_and_exorun_sync_refuse_a_remote_tracking_uri(cli, tmp_path):
+    proc = cli("-m", "tracking.uri=http://mlflow.example.org:5000", "user=p1,p2", check=False)
+    assert proc.returncode == 2 and "tracking.allow_remote=true" in proc.stderr and "Traceback" not in proc.stderr
+    assert not (tmp_path / "outputs").exists()  # refused before any job or store was made
+    (tmp_path / "runs").mkdir()
+    sync = subprocess.run(
+        [*exorun_cmd("exorun-sync"), "--uri", "http://mlflow.example.org:5000", str(tmp_path / "runs")],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert sync.returncode == 2 and "--allow-remote" in sync.stderr and "Traceback" not in sync.stderr

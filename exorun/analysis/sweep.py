@@ -150,10 +150,12 @@ class SweepCallback(Callback):
         if tracking is not None and tracking.get("kind") == "mlflow":
             from exorun.errors import ExorunError
             from exorun.factory import resolve_uri
+            from exorun.tracking.remote import check_tracking_uri
 
             try:
+                check_tracking_uri(config)  # before the store is touched: nothing leaves unless opted in
                 prepare_experiment(resolve_uri(str(tracking.uri), Path.cwd()), str(tracking.experiment))
-            except ExorunError as exc:  # a stuck store: no job could log to it, so start none
+            except ExorunError as exc:  # a remote or stuck store: no job could log to it, so start none
                 print(f"exorun: {type(exc).__name__}: {exc}", file=sys.stderr)
                 raise SystemExit(2) from None
 

@@ -36,6 +36,7 @@ from omegaconf import OmegaConf
 from exorun.errors import ConfigError, CorruptFileError, ExorunError
 from exorun.tracking.jsonl import Problem, read_json, write_json_atomic
 from exorun.tracking.mlflow_tracker import RUN_ID_FILE, kill_point, read_run_id
+from exorun.tracking.remote import check_uri
 from exorun.tracking.validate import MANIFEST_STATUSES, check_manifest
 
 MANIFEST = "mlflow.json"
@@ -261,7 +262,19 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("paths", nargs="+", type=Path, help="run directories, or directories containing them")
     parser.add_argument("--uri", help="tracking URI to log to instead of the one the run recorded")
     parser.add_argument("--quiet", action="store_true", help="no progress lines (the background mode)")
+    parser.add_argument(
+        "--allow-remote",
+        action="store_true",
+        help="allow a --uri off this machine (it receives interactions.jsonl, i.e. every transcript)",
+    )
     args = parser.parse_args(argv)
+    os.umask(0o077)  # what it writes beside the records is participant data too
+    if args.uri:
+        try:
+            check_uri(args.uri, allow_remote=args.allow_remote, key="--uri")
+        except ExorunError as exc:
+            print(f"exorun-sync: {one_line(exc)} (for exorun-sync: pass --allow-remote)", file=sys.stderr)
+            return 2
 
     runs: list[Path] = []
     rc = 0
