@@ -164,7 +164,7 @@ def test_commanded_torque_never_exceeds_the_limit(limit_nm, scale_pct, delay_s, 
     finally:
         rig.close()
     assert rig.sent_nm, "the loop sent no command"
-    assert max(abs(t) for t in rig.sent_nm) <= limit_nm + LSB_NM  # the truncating codec's one step
+    assert max(abs(t) for t in rig.sent_nm) <= limit_nm  # the frames' bytes, decoded
     # the statistics report what the frames carried (each side's sign aside)
     assert rig.loop.stats.max_torque_nm == pytest.approx(max(abs(t) for t in rig.sent_nm), abs=1e-9)
     if not math.isfinite(gain):
@@ -186,7 +186,14 @@ def test_refused_command_faults_and_sends_zero():
 
 
 def test_mock_session_reports_the_torque_its_frames_carried(make_cfg, run_session):
-    cfg = make_cfg("hardware=mock", "track.laps=1", "session.trial_walk_s=1.0", "session.task_walk_s=0.5")
+    # 7 N·m is off the codec's 12-bit grid: a truncated negative command would decode past it
+    cfg = make_cfg(
+        "hardware=mock",
+        "track.laps=1",
+        "session.trial_walk_s=1.0",
+        "session.task_walk_s=0.5",
+        "hardware.safety.torque_limit_nm=7",
+    )
     result, _ = run_session(cfg)
     ranges = MotorRanges(
         *cfg.motor.p_range_rad,
@@ -199,8 +206,8 @@ def test_mock_session_reports_the_torque_its_frames_carried(make_cfg, run_sessio
     commands = [bytes(f.data) for f in frames if bytes(f.data[:7]) != b"\xff" * 7 and not f.is_rx]
     carried = max(abs(unpack_command(c, ranges).torque_nm) for c in commands)
     reported = result.summary["device"]["max_abs_torque_nm"]
-    assert reported > 0.5 and reported == pytest.approx(carried, abs=LSB_NM)
-    assert reported <= float(cfg.hardware.safety.torque_limit_nm) + LSB_NM
+    assert reported > 0.5 and reported == pytest.approx(carried, abs=1e-9)
+    assert reported <= float(cfg.hardware.safety.torque_limit_nm)
 
 
 # -- the CLI: one paragraph, exit 2, nothing written ---------------------------------------
