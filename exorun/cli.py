@@ -18,17 +18,17 @@ from hydra.types import RunMode
 from omegaconf import DictConfig, OmegaConf
 from rich.console import Console
 
+from exorun.analysis.sweep import record_failed_job
 from exorun.analysis.table import lap_table
 from exorun.config import validate
 from exorun.errors import ConfigError, CorruptFileError, ExorunError
 from exorun.factory import build_components, session_spec
 from exorun.protocol.session import Session
-from exorun.tracking.lock import LOCK_NAME, DirLock, LockHeld
+from exorun.tracking.lock import LOCK_NAME, DirLock, LockHeld, is_locked
 from exorun.ui import SessionProgress
 
-# What Hydra (and our lock) put into a run directory before exorun writes anything: a run
-# directory holding only these was made by this invocation and can be removed on rejection.
-HYDRA_LEFTOVERS = {".hydra", ".hydra-resume", "cli.log", LOCK_NAME, "config.yaml"}
+# What Hydra (and our lock) put into a new run directory before exorun writes anything.
+FRESH_ENTRIES = {".hydra", ".hydra-resume", "cli.log", LOCK_NAME}
 # Files that mean a directory holds an exorun run (or study) of its own.
 RUN_MARKERS = ("session.json", "interactions.jsonl", "summary.json", "sessions", "study.json")
 
@@ -114,32 +114,70 @@ def main() -> None:
     except ExorunError as exc:
         err_console.print(f"[bold red]exorun: {type(exc).__name__}:[/] {exc}")
         sys.exit(2)
-    hydra_main()
+    try:
+        hydra_main()
+    except SystemExit as exc:
+        # Hydra reports a bad override or an unknown choice (its own message) with exit 1
+        # before any job starts; to exorun that is bad input like any other: exit 2.
+        if exc.code == 1 and not _job_started:
+            sys.exit(2)
+        raise
+
+
+NO_VALUE = ("", "null", "None", "''", '""', "~")
+# Set by main() when the command line names an output directory that does not exist yet:
+# its first missing ancestor, the highest folder a rejection may remove again.
+_created_root: Path | None = None
+_job_started = False  # a job ran: an exit 1 after this is exorun's, not Hydra's composition error
+
+
+def _overrides(argv: list[str]) -> dict[str, str]:
+    """key → value of plain `key=value` overrides, `+key`/`++key` spellings included."""
+    out = {}
+    for arg in argv:
+        key, sep, value = arg.partition("=")
+        if sep and not arg.startswith("-"):
+            out[key.lstrip("+~")] = value.strip()
+    return out
 
 
 def check_output_overrides(argv: list[str], cwd: Path) -> None:
     """Refuse an output directory given on the command line before Hydra writes into it:
-    a run directory is new (or empty), or an earlier run continued only by `resume=`."""
-    resume = any(a.startswith("resume=") and a != "resume=null" for a in argv)
-    targets = [
-        cwd / Path(arg.split("=", 1)[1]).expanduser()
-        for arg in argv
-        if arg.startswith(("hydra.run.dir=", "hydra.sweep.dir=", "resume=")) and arg != "resume=null"
-    ] or [cwd / "outputs"]
-    for target in targets:
+    a new run's directory is new or empty, a sweep's too, and `resume=` names an earlier run
+    that no other process is writing."""
+    global _created_root
+    args = _overrides(argv)
+    resume = args.get("resume", "")
+    resume = "" if resume in NO_VALUE else resume
+    named = {k: args[k] for k in ("hydra.run.dir", "hydra.sweep.dir") if args.get(k, "") not in NO_VALUE}
+    if resume:
+        named["resume"] = resume
+    for target in [_under(cwd, v) for v in named.values()] or [cwd / "outputs"]:
         check_writable(target)
-    for arg in argv:
-        for key in ("hydra.run.dir=", "hydra.sweep.dir="):
-            if not arg.startswith(key):
-                continue
-            path = Path(arg[len(key) :]).expanduser()
-            path = path if path.is_absolute() else cwd / path
-            if path.resolve() == Path(path.resolve().anchor):
-                raise ConfigError(
-                    f"`{key[:-1]}` = {arg[len(key) :]!r} is a filesystem root: pick a directory for the run."
-                )
-            if key == "hydra.run.dir=" and not resume:
-                check_fresh_run_dir(path)
+    for key, value in named.items():
+        path = _under(cwd, value)
+        if path.resolve() == Path(path.resolve().anchor):
+            raise ConfigError(f"`{key}` = {value!r} is a filesystem root: pick a directory of its own.")
+        if key == "resume":
+            if not (path / "config.yaml").is_file():
+                load_resumed_config(path)  # raises: says what a run directory holds
+            if is_locked(path):
+                DirLock(path, "run directory").acquire()  # raises LockHeld naming the holder
+        elif not (key == "hydra.run.dir" and resume):
+            check_fresh_run_dir(path, strict=True, sweep=key == "hydra.sweep.dir")
+            if not path.exists():
+                _created_root = _first_missing(path)
+
+
+def _under(cwd: Path, value: str) -> Path:
+    path = Path(value).expanduser()
+    return path if path.is_absolute() else cwd / path
+
+
+def _first_missing(path: Path) -> Path:
+    while not path.parent.exists() and path.parent != path:
+        path = path.parent
+    return path
 
 
 def check_writable(target: Path) -> None:
@@ -160,42 +198,56 @@ def check_writable(target: Path) -> None:
         )
 
 
-def check_fresh_run_dir(path: Path) -> None:
-    """A new run's directory must not exist, or be empty (Hydra's own files aside)."""
+def check_fresh_run_dir(path: Path, strict: bool = False, sweep: bool = False) -> None:
+    """A new run's directory must not exist, or be empty. `strict` (before Hydra runs):
+    nothing at all in it; after Hydra: only what Hydra and the lock just put there."""
     if path.exists() and not path.is_dir():
-        raise ConfigError(f"the run directory {path} is a file: pass a directory path with hydra.run.dir=.")
+        raise ConfigError(f"the output directory {path} is a file: pass a directory path.")
     if not path.is_dir():
         return
-    if any((path / m).exists() for m in RUN_MARKERS):
+    if sweep and any(path.iterdir()):
+        raise ConfigError(
+            f"the sweep directory {path} is not empty (an earlier sweep's runs?): pass a new hydra.sweep.dir; "
+            "exorun never writes one sweep's jobs over another's."
+        )
+    if any((path / m).exists() for m in RUN_MARKERS) or any(path.glob("*/session.json")):
         raise ConfigError(
             f"{path} already holds an exorun run. Continue it with `exorun resume={path}`, "
             "or choose a new directory; a run directory is never reused for another run."
         )
-    foreign = [p.name for p in path.iterdir() if p.name not in HYDRA_LEFTOVERS]
+    allowed = set() if strict else FRESH_ENTRIES
+    foreign = sorted(p.name for p in path.iterdir() if p.name not in allowed)
     if foreign:
+        listed = ", ".join(foreign[:3]) + (", ..." if len(foreign) > 3 else "")
         raise ConfigError(
-            f"the run directory {path} is not empty ({', '.join(sorted(foreign)[:3])}...): "
-            "exorun writes only into a new or empty directory."
+            f"the output directory {path} is not empty ({listed}): exorun writes only into a new or empty directory."
         )
 
 
-def discard_fresh_dir(run_dir: Path, stop_at: Path) -> None:
-    """Remove a run directory this invocation made but never wrote a record into (and the
-    empty date folders above it, up to `stop_at`): a rejected config leaves nothing behind."""
+def discard_fresh_dir(run_dir: Path, launch_dir: Path) -> None:
+    """Remove a new run directory this invocation made but never wrote a record into, and
+    the empty folders made for it (date folders under the launch directory, or the missing
+    ancestors of a `hydra.run.dir`): a rejected config leaves nothing behind. Never the launch
+    directory or anything above it."""
     with contextlib.suppress(OSError):
-        if not run_dir.is_dir() or any(p.name not in HYDRA_LEFTOVERS for p in run_dir.iterdir()):
+        if not run_dir.is_dir() or run_dir == launch_dir or run_dir in launch_dir.parents:
+            return
+        if any(p.name not in FRESH_ENTRIES | {"config.yaml"} for p in run_dir.iterdir()):
             return
         for p in run_dir.iterdir():
             shutil.rmtree(p) if p.is_dir() else p.unlink()
         run_dir.rmdir()
+        top = _created_root if _created_root is not None else launch_dir
         parent = run_dir.parent
-        while parent != stop_at and stop_at in parent.parents and not any(parent.iterdir()):
+        while parent != launch_dir and (parent == top or top in parent.parents) and not any(parent.iterdir()):
             parent.rmdir()
             parent = parent.parent
 
 
 def run_job(cfg: DictConfig) -> dict | None:
     """One Hydra job: a session, a resumed session or a study; errors become one paragraph."""
+    global _job_started
+    _job_started = True
     hc = HydraConfig.get()
     multirun = hc.mode == RunMode.MULTIRUN
     launch_dir = Path(hc.runtime.cwd)
@@ -227,7 +279,7 @@ def run_job(cfg: DictConfig) -> dict | None:
         if lock.held and not resume:
             lock.release()
             discard_fresh_dir(run_dir, launch_dir)
-        return _fail(multirun, 2)
+        return _fail(multirun, 2, f"{type(exc).__name__}: {exc}")
     except ExorunError as exc:
         err_console.print(f"[bold red]exorun: {type(exc).__name__}:[/] {exc}")
         lock.release()
@@ -236,7 +288,7 @@ def run_job(cfg: DictConfig) -> dict | None:
         damaged = isinstance(exc, CorruptFileError)  # its message says how to repair, then resume
         if not damaged and (run_dir / "session.json").exists() and not (run_dir / "summary.json").exists():
             err_console.print(f"{_on_disk(run_dir)} Resume with: exorun resume={run_dir}")
-        return _fail(multirun, 2)
+        return _fail(multirun, 2, f"{type(exc).__name__}: {exc}")
     except OSError as exc:  # disk full, read-only, a file where a directory should be, ...
         err_console.print(f"[bold red]exorun: {os_error_paragraph(exc, run_dir)}[/]")
         if (run_dir / "session.json").exists():
@@ -244,14 +296,14 @@ def run_job(cfg: DictConfig) -> dict | None:
         else:
             lock.release()
             discard_fresh_dir(run_dir, launch_dir)
-        return _fail(multirun, 2)
+        return _fail(multirun, 2, f"{type(exc).__name__}: {exc}")
     except Exception as exc:  # an operator gets one paragraph; the traceback goes to a file
         log = _write_error_log(run_dir, launch_dir)
         err_console.print(
             f"[bold red]exorun: unexpected {type(exc).__name__}:[/] {exc}\n"
             f"Torque was zeroed and {_on_disk(run_dir).lower()} Details: {log}"
         )
-        return _fail(multirun, 1)
+        return _fail(multirun, 1, f"unexpected {type(exc).__name__}: {exc}")
     except KeyboardInterrupt:
         err_console.print(f"[bold yellow]exorun: interrupted; torque zeroed.[/] Resume with: exorun resume={run_dir}")
         sys.exit(130)
@@ -266,8 +318,12 @@ def run_job(cfg: DictConfig) -> dict | None:
     return summary
 
 
-def _fail(multirun: bool, code: int) -> None:
-    if multirun:  # one bad job must not lose the rest of a sweep
+def _fail(multirun: bool, code: int, error: str = "") -> None:
+    if multirun:  # one bad job must not lose the rest of a sweep, but the sweep reports it
+        hc = HydraConfig.get()
+        record_failed_job(
+            Path(hc.runtime.cwd) / str(hc.sweep.dir), int(hc.job.num), list(hc.overrides.task), code, error
+        )
         return None
     sys.exit(code)
 

@@ -197,6 +197,7 @@ def validate(cfg: DictConfig) -> None:
     _num(cfg, "session.trial_walk_s", 0.0, 600.0)
     if _get(cfg, "hardware.kind") in ("mock", "exo"):
         _validate_device(cfg)
+    _validate_misc(cfg)
     # participant: one id rule for everyone, since the id names a directory in the store
     _participant_id(cfg)
     # participant
@@ -204,6 +205,37 @@ def validate(cfg: DictConfig) -> None:
         _validate_simulated_user(cfg, [t.name for t in tasks])
     else:
         _validate_human(cfg)
+
+
+def _validate_misc(cfg: DictConfig) -> None:
+    """The smaller groups: camera, interpreter thresholds, speech, UI and debug switches."""
+    _bool(cfg, "ui.progress")
+    kill = OmegaConf.select(cfg, "debug.sigkill_after_records")
+    if kill is not None:
+        _int(cfg, "debug.sigkill_after_records", 1)
+    if _get(cfg, "camera.kind") == "sim":
+        _int(cfg, "camera.size", 16, 1024)
+    if _get(cfg, "model.kind") in ("rules", "noisy_rules"):
+        gentle = _num(cfg, "model.gentle_deg", 0.0, 45.0, open_lo=True)
+        moderate = _num(cfg, "model.moderate_deg", 0.0, 45.0, open_lo=True)
+        steep = _num(cfg, "model.steep_deg", 0.0, 45.0, open_lo=True)
+        _num(cfg, "model.slope_deg", 0.0, 45.0, open_lo=True)
+        if not gentle < moderate < steep:
+            raise ConfigError(
+                f"the grade thresholds must rise: model.gentle_deg ({gentle}) < model.moderate_deg ({moderate}) "
+                f"< model.steep_deg ({steep})."
+            )
+    if OmegaConf.select(cfg, "participant.espeak") is not None:
+        _int(cfg, "participant.espeak.speed_wpm", 80, 450)
+        _int(cfg, "participant.espeak.pitch", 0, 99)
+        if OmegaConf.select(cfg, "participant.espeak.noise_dbfs") is not None:
+            _num(cfg, "participant.espeak.noise_dbfs", -120.0, 0.0)
+    if _get(cfg, "asr.kind") == "whisper":
+        _num(cfg, "asr.silence_dbfs", -120.0, 0.0)
+        _num(cfg, "asr.no_speech_threshold", 0.0, 1.0)
+        _num(cfg, "asr.min_avg_logprob", -20.0, 0.0)
+        _int(cfg, "asr.cpu_threads", 0, 256)
+    _bool(cfg, "asr.keep_audio")
 
 
 def _bool(cfg: DictConfig, key: str) -> bool:
@@ -220,6 +252,7 @@ def _validate_device(cfg: DictConfig) -> None:
 
     rate_hz = _num(cfg, "hardware.rate_hz", 10.0, 5000.0)
     _bool(cfg, "hardware.realtime")
+    _choice(cfg, "hardware.can.interface", ("socketcan",) if cfg.hardware.kind == "exo" else ("virtual",))
     _num(cfg, "hardware.mass_kg", 20.0, 200.0)
     _num(cfg, "hardware.can.reply_timeout_s", *REPLY_TIMEOUT_RANGE_S)
     log = OmegaConf.select(cfg, "hardware.can.log")
@@ -303,10 +336,14 @@ def _validate_simulated_user(cfg: DictConfig, track_tasks: list[str]) -> None:
             )
         _num(cfg, f"user.preferences.{task}.scale_pct", 0.0, SCALE_LIMIT_PCT)
         _num(cfg, f"user.preferences.{task}.delay_s", 0.0, DELAY_LIMIT_S)
-    _num(cfg, "user.perception.scale_weight_per_pct", 0.0, open_lo=True)
-    _num(cfg, "user.perception.delay_weight_per_s", 0.0, open_lo=True)
-    _num(cfg, "user.perception.noise_sd", 0.0)
+    _num(cfg, "user.perception.scale_weight_per_pct", 0.0, 10.0, open_lo=True)
+    _num(cfg, "user.perception.delay_weight_per_s", 0.0, 1000.0, open_lo=True)
+    _num(cfg, "user.perception.noise_sd", 0.0, 5.0)
     for key in ("p_both", "p_ambiguous", "p_wrong_delay_direction"):
         _probability(cfg, f"user.speech.{key}")
-    _num(cfg, "user.speech.scale_salience", 0.0, open_lo=True)
+    _num(cfg, "user.speech.scale_salience", 0.0, 10.0, open_lo=True)
     _num(cfg, "user.body.resting_tilt_deg", -30.0, 30.0)
+    _num(cfg, "user.body.sway_deg", 0.0, 10.0)
+    _num(cfg, "user.body.acc_noise_mps2", 0.0, 5.0)
+    for task in _get(cfg, "user.body.task_lean_deg"):
+        _num(cfg, f"user.body.task_lean_deg.{task}", -30.0, 30.0)

@@ -19,9 +19,7 @@ from tests.conftest import exorun_cmd
 
 
 def _start(cwd: Path, *args: str) -> subprocess.Popen:
-    return subprocess.Popen(
-        [*exorun_cmd(), *args], cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
-    )
+    return subprocess.Popen([*exorun_cmd(), *args], cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
 def _finish(procs: list[subprocess.Popen], timeout: float = 300) -> list[tuple[int, str, str]]:
@@ -136,3 +134,48 @@ def test_one_writer_per_participant_store(cli, tmp_path):
     runs = [p for p in (tmp_path / "outputs").rglob("interactions.jsonl")]
     assert len(runs) == len(ok)
     assert len(history) == len(set(history)) == sum(len(_ids(r)) for r in runs)
+
+
+def test_output_directories_are_checked_in_every_spelling(cli, tmp_path):
+    cli("tracking=none", "track.laps=1", "hydra.run.dir=r")
+    hydra_overrides = (tmp_path / "r" / ".hydra" / "overrides.yaml").read_text()
+    (tmp_path / "proj").mkdir()
+    (tmp_path / "proj" / "config.yaml").write_text("my notes")  # a user's file, not a run
+    (tmp_path / "empty").mkdir()
+    cases = [
+        ("++hydra.run.dir=/",),
+        ("resume=/",),
+        ("hydra.run.dir=r", "resume=", "seed=9"),
+        ("hydra.run.dir=r", "resume=''", "seed=9"),
+        ("hydra.run.dir=proj", "seed=-1"),
+        ("hydra.run.dir=proj",),
+        ("resume=empty",),
+        ("hydra.run.dir=deep/er/run", "seed=-1"),
+    ]
+    for args in cases:
+        proc = cli("tracking=none", *args, check=False)
+        assert proc.returncode == 2 and "Traceback" not in proc.stderr, (args, proc.stderr)
+    assert (tmp_path / "r" / ".hydra" / "overrides.yaml").read_text() == hydra_overrides
+    assert [p.name for p in (tmp_path / "proj").iterdir()] == ["config.yaml"]
+    assert (tmp_path / "proj" / "config.yaml").read_text() == "my notes"
+    assert (tmp_path / "empty").is_dir() and not any((tmp_path / "empty").iterdir())
+    assert not (tmp_path / "deep").exists()  # the folders made for a rejected run are removed
+    assert not any(Path("/").glob(".hydra*")) and not Path("/cli.log").exists()
+
+
+def test_a_sweep_directory_is_never_reused_and_failed_jobs_fail_the_sweep(cli, tmp_path):
+    cli("-m", "hydra.sweep.dir=SW", "tracking=none", "track.laps=1", "seed=0,1")
+    before = (tmp_path / "SW" / "0_p1_f3" / ".hydra" / "overrides.yaml").read_text()
+    proc = cli("-m", "hydra.sweep.dir=SW", "tracking=none", "track.laps=1", "seed=5,6", check=False)
+    assert proc.returncode == 2 and "sweep directory" in proc.stderr
+    assert (tmp_path / "SW" / "0_p1_f3" / ".hydra" / "overrides.yaml").read_text() == before
+    proc = cli("-m", "tracking=none", "track.laps=1", "bandit.alpha=0.1,nan", check=False)
+    assert proc.returncode == 2 and "1 job(s) failed" in proc.stdout and "bandit.alpha" in proc.stdout
+    (sweep,) = (tmp_path / "outputs" / "multirun").glob("*/*")
+    assert [p.name for p in sweep.iterdir() if p.is_dir() and not p.name.startswith(".")] == ["0_p1_f3"]
+
+
+def test_hydra_composition_errors_are_bad_input(cli):
+    for args in (("foo=1",), ("user=p9",), ("track.laps=[1",)):
+        proc = cli(*args, check=False)
+        assert proc.returncode == 2, (args, proc.returncode)

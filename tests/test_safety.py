@@ -230,6 +230,13 @@ def test_mock_session_reports_the_torque_its_frames_carried(make_cfg, run_sessio
         "session.initial_scale_pct=inf",
         "user.body.sway_deg=nan",
         "hardware.can.log=../../escape.blf",
+        "hardware.can.interface=abc",
+        "hardware.controller.weights=/etc/hostname",
+        "camera.size=100000",
+        "user.body.task_lean_deg.ramp_ascent=abc",
+        "user.perception.noise_sd=1e308",
+        "model.steep_deg=-100",
+        "ui.progress=abc",
     ],
 )
 def test_bad_values_are_one_paragraph_exit_2_and_nothing_written(cli, tmp_path, override):

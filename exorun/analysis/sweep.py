@@ -141,6 +141,34 @@ def sweep_table(out: Mapping[str, Any]) -> Table:
     return table
 
 
+FAILED_JOBS = "failed_jobs.jsonl"
+
+
+def record_failed_job(sweep_dir: Path, job: int, overrides: list[str], code: int, error: str) -> None:
+    """One line per failed job, appended by the job's own process (joblib workers included;
+    a short O_APPEND write is atomic), so the sweep can report it when it ends."""
+    line = json.dumps({"job": job, "overrides": overrides, "exit_code": code, "error": error[:500]}) + "\n"
+    try:
+        sweep_dir.mkdir(parents=True, exist_ok=True)
+        with open(sweep_dir / FAILED_JOBS, "a", encoding="utf-8") as fh:
+            fh.write(line)
+    except OSError:
+        pass  # the job already printed its paragraph; a full disk must not hide it behind another
+
+
+def failed_jobs(sweep_dir: Path) -> list[dict[str, Any]]:
+    path = sweep_dir / FAILED_JOBS
+    if not path.exists():
+        return []
+    out = []
+    for line in path.read_text(encoding="utf-8", errors="replace").splitlines():
+        try:
+            out.append(json.loads(line))
+        except ValueError:
+            continue
+    return sorted(out, key=lambda f: f.get("job", 0))
+
+
 class SweepCallback(Callback):
     """Before a multirun: open the MLflow store and create the experiment once, under the
     store's creation lock (see `exorun.tracking.mlflow_tracker`). After it: the sweep summary table."""
@@ -164,10 +192,20 @@ class SweepCallback(Callback):
         if not sweep_dir.is_absolute():
             sweep_dir = Path.cwd() / sweep_dir
         out = summarize_sweep(sweep_dir)
+        console = Console(highlight=False, width=None if Console().is_terminal else 140)
         if out["jobs"]:
-            console = Console(highlight=False, width=None if Console().is_terminal else 140)
             console.print(sweep_table(out))
             console.print(f"sweep summary: {sweep_dir / 'sweep_summary.md'}", soft_wrap=True)
+        failed = failed_jobs(sweep_dir)
+        if failed:  # the sweep did not do what was asked: say which jobs, and exit non-zero
+            table = Table(title=f"{len(failed)} job(s) failed", title_style="bold red")
+            for col in ("job", "overrides", "error"):
+                table.add_column(col, overflow="fold")
+            for f in failed:
+                table.add_row(str(f.get("job")), " ".join(f.get("overrides", [])), str(f.get("error", "")))
+            console.print(table)
+            console.print(f"failed jobs: {sweep_dir / FAILED_JOBS}", soft_wrap=True)
+            raise SystemExit(max(int(f.get("exit_code", 1)) for f in failed))
 
 
 def prepare_experiment(uri: str, name: str) -> str:

@@ -46,7 +46,14 @@ def build_exo(cfg: DictConfig, world: SimWorld | None, run_dir: Path) -> ExoDevi
     h = cfg.hardware
     ranges = motor_ranges(cfg.motor)
     specs = [MotorSpec(int(m.id), str(m.side), float(m.sign)) for m in h.motors]
-    model, _meta = load_tcn(weights_path(h.controller.weights))
+    path = weights_path(h.controller.weights)
+    try:
+        model, _meta = load_tcn(path)
+    except Exception as exc:  # not a TCN checkpoint (or a damaged one): say which file, not the unpickler
+        raise ConfigError(
+            f"`hardware.controller.weights` = {path} is not a TCN checkpoint exorun can load "
+            f"({type(exc).__name__}: {str(exc)[:200]}). Save one with exorun.control.tcn.save_tcn."
+        ) from None
     rate = float(h.rate_hz)
     safety = SafetyConfig(
         float(h.safety.torque_limit_nm),
