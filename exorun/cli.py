@@ -16,6 +16,7 @@ import hydra
 from hydra.core.hydra_config import HydraConfig
 from hydra.types import RunMode
 from omegaconf import DictConfig, OmegaConf
+from omegaconf.errors import OmegaConfBaseException
 from rich.console import Console
 
 from exorun.analysis.sweep import record_failed_job
@@ -86,7 +87,10 @@ def load_resumed_config(run_dir: Path) -> DictConfig:
 
 def run_session(cfg: DictConfig, run_dir: Path, launch_dir: Path, show_progress: bool) -> tuple[dict, str | None]:
     """The session's summary and a line saying where it is tracked (None without tracking)."""
-    validate(cfg)
+    try:
+        validate(cfg)
+    except OmegaConfBaseException as exc:  # e.g. a resumed config.yaml with `user: 1` or a broken ${...}
+        raise ConfigError(f"the config cannot be read: {type(exc).__name__}: {str(exc).splitlines()[0]}") from None
     parts = build_components(cfg, run_dir, launch_dir)
     check = getattr(parts.interpreter, "check", None)
     if check is not None:
@@ -285,8 +289,15 @@ def run_job(cfg: DictConfig) -> dict | None:
         lock.release()
         if not resume:
             discard_fresh_dir(run_dir, launch_dir)
-        damaged = isinstance(exc, CorruptFileError)  # its message says how to repair, then resume
-        if not damaged and (run_dir / "session.json").exists() and not (run_dir / "summary.json").exists():
+        unfinished = (run_dir / "session.json").exists() and not (run_dir / "summary.json").exists()
+        if resume and isinstance(exc, ConfigError):  # the run's own config: resuming again would loop
+            err_console.print(
+                f"This is {run_dir / 'config.yaml'}: restore it from {run_dir / '.hydra' / 'config.yaml'} "
+                f"(Hydra's copy of the composed config), then resume with: exorun resume={run_dir}"
+            )
+        elif isinstance(exc, CorruptFileError) and unfinished:
+            err_console.print(f"{_on_disk(run_dir)} After exorun-doctor --fix, resume with: exorun resume={run_dir}")
+        elif unfinished:
             err_console.print(f"{_on_disk(run_dir)} Resume with: exorun resume={run_dir}")
         return _fail(multirun, 2, f"{type(exc).__name__}: {exc}")
     except OSError as exc:  # disk full, read-only, a file where a directory should be, ...
