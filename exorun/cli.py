@@ -295,9 +295,9 @@ def run_job(cfg: DictConfig) -> dict | None:
                 f"This is {run_dir / 'config.yaml'}: restore it from {run_dir / '.hydra' / 'config.yaml'} "
                 f"(Hydra's copy of the composed config), then resume with: exorun resume={run_dir}"
             )
-        elif isinstance(exc, CorruptFileError) and unfinished:
+        elif isinstance(exc, CorruptFileError) and unfinished and "exorun-doctor" in str(exc):
             err_console.print(f"{_on_disk(run_dir)} After exorun-doctor --fix, resume with: exorun resume={run_dir}")
-        elif unfinished:
+        elif unfinished and not isinstance(exc, CorruptFileError):
             err_console.print(f"{_on_disk(run_dir)} Resume with: exorun resume={run_dir}")
         return _fail(multirun, 2, f"{type(exc).__name__}: {exc}")
     except OSError as exc:  # disk full, read-only, a file where a directory should be, ...

@@ -8,6 +8,7 @@ the device is a context manager that always leaves zero torque and disabled moto
 
 from __future__ import annotations
 
+import math
 import uuid
 from pathlib import Path
 from typing import Any
@@ -21,6 +22,7 @@ from exorun.hardware.imu import ImuReader
 from exorun.hardware.motor import MotorPair
 from exorun.hardware.sim import clamp_params
 from exorun.hardware.sim_motor import MotorBank, SimulatedAK80
+from exorun.interpret.schema import TASKS
 from exorun.types import ImuWindow, Params
 
 
@@ -149,22 +151,63 @@ class ExoDevice:
     def restore(self, saved: dict[str, Any]) -> None:
         """Continue a fresh simulated device from `checkpoint()`'s state. The gait is replayed
         through the IMU reader (no control loop: fast); the controller's filters and the motors
-        start from rest and settle within a few strides, which no record depends on."""
+        start from rest and settle within a few strides, which no record depends on.
+
+        The ramp is written straight into the controller, past `apply`'s clamp, so everything
+        is checked first and a checkpoint outside the envelope is refused, never clamped: it
+        is not what this device wrote, and a silently corrected one would not resume exactly.
+        """
         if self.walked:
             raise RuntimeError("a device restores a checkpoint only before it has walked")
+        try:
+            t_s = _clock(saved["t_s"])
+            params = self._in_envelope(Params.from_dict(saved["params"]))
+            ramp_saved = saved["ramp"]
+            start, target = (self._in_envelope(Params(*map(float, ramp_saved[k]))) for k in ("start", "target"))
+            t0_s = _clock(ramp_saved["t0_s"])
+            walked = [(str(task), int(ticks)) for task, ticks in saved["walked"]]
+        except (KeyError, TypeError, ValueError) as exc:
+            raise DeviceFault(
+                f"refusing a malformed device checkpoint ({type(exc).__name__}: {exc}); torque stays at zero"
+            ) from None
+        # Every tick walked advanced the clock by 1 / rate_hz: a longer gait was never walked here.
+        if t0_s > t_s or sum(t for _, t in walked) > t_s * self.rate_hz + len(walked):
+            raise DeviceFault(
+                f"refusing a device checkpoint whose ramp or gait is ahead of its clock (t_s = {t_s}); "
+                "torque stays at zero"
+            )
+        if any(ticks < 0 or task not in TASKS for task, ticks in walked):
+            raise DeviceFault(
+                f"refusing a device checkpoint with a gait no wearer walks ({walked}); torque stays at zero"
+            )
         world = self.imu.world  # the mock's IMU reads the simulated wearer (GaitImuReader)
-        for task, ticks in saved["walked"]:
+        for task, ticks in walked:
             world.enter(task, world.scene.environment)
             for _ in range(ticks):
                 self.imu.read(0.0)
             self.walked.append((task, ticks))
-        self.now_s = float(saved["t_s"])
-        self.params = Params.from_dict(saved["params"])
+        self.now_s = t_s
+        self.params = params
         ramp = self.controller.ramp
-        ramp.start, ramp.target = np.array(saved["ramp"]["start"]), np.array(saved["ramp"]["target"])
-        ramp.t0 = float(saved["ramp"]["t0_s"])
+        ramp.start = np.array([start.scale_pct, start.delay_s])
+        ramp.target = np.array([target.scale_pct, target.delay_s])
+        ramp.t0 = t0_s
         # The watchdogs measure silence from the last sample and reply: both are "now".
         self.loop.last_imu_s = self.loop.last_reply_s = self.now_s
+
+    def _in_envelope(self, params: Params) -> Params:
+        """`params` when `clamp_params` leaves it as it is (to its 1e-6 rounding), else DeviceFault."""
+        safe = clamp_params(params, self.scale_max_pct, self.delay_max_s)  # refuses NaN/Infinity itself
+        if abs(safe.scale_pct - params.scale_pct) > 1e-6 or abs(safe.delay_s - params.delay_s) > 1e-6:
+            raise DeviceFault(
+                f"refusing a device checkpoint outside the envelope ({params}; scale 0–{self.scale_max_pct} %, "
+                f"delay 0–{self.delay_max_s} s); torque stays at zero"
+            )
+        # Unrounded, but inside the envelope: a ramp's start is a mid-ramp value, and an exact
+        # resume continues from that very value.
+        return Params(
+            min(self.scale_max_pct, max(0.0, params.scale_pct)), min(self.delay_max_s, max(0.0, params.delay_s))
+        )
 
     # -- internals ------------------------------------------------------------------------
     def _run(self, duration_s: float) -> None:
@@ -196,6 +239,14 @@ class ExoDevice:
         for m, spec in zip(self.sim_motors, self.motors.motors, strict=True):
             i = 0 if spec.side == "right" else 1
             m.step(dt, now_s, spec.sign * angle[i], spec.sign * velocity[i])
+
+
+def _clock(value: Any) -> float:
+    """A checkpoint's simulated time: finite and not before the start."""
+    t = float(value)
+    if not (math.isfinite(t) and t >= 0.0):
+        raise ValueError(f"simulated time {value!r} is not a finite number ≥ 0")
+    return t
 
 
 def virtual_channel(prefix: str = "exorun") -> str:

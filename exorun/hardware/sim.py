@@ -66,4 +66,7 @@ class SimExo:
         return {"params": self.params.to_dict()}
 
     def restore(self, saved: dict[str, Any]) -> None:
-        self.params = Params.from_dict(saved["params"])
+        params = Params.from_dict(saved["params"])
+        if clamp_params(params, self.scale_max_pct, self.delay_max_s) != params:  # refuse, never clamp silently
+            raise DeviceFault(f"refusing to restore parameters {params} outside the device's envelope")
+        self.params = params

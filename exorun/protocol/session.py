@@ -9,6 +9,7 @@ step (device.jsonl) a simulated session resumes exactly where it was.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import signal
@@ -20,7 +21,10 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
+import yaml
+
 from exorun.analysis.metrics import SATISFIED, per_lap_metrics
+from exorun.errors import CorruptFileError
 from exorun.frameworks.base import Decision, Policy, likert_reward
 from exorun.hardware.base import Device
 from exorun.interpret.base import Interpreter, InterpreterInput
@@ -29,10 +33,16 @@ from exorun.perception.audio import write_wav
 from exorun.perception.camera import FrameSource, load_image
 from exorun.perception.pitch import calibrate_baseline_deg, mean_pitch_deg
 from exorun.protocol.states import TERMINAL, Event, State, check_transition, make_event
-from exorun.tracking.jsonl import JsonlWriter, read_json, read_jsonl
+from exorun.tracking.jsonl import Check, JsonlWriter, corrupt_file_error, read_json, read_jsonl, scan_jsonl
 from exorun.tracking.records import Interaction, record_id
 from exorun.tracking.store import ParticipantStore
-from exorun.tracking.validate import check_progress, check_record, check_session
+from exorun.tracking.validate import (
+    check_device_checkpoint,
+    check_episode,
+    check_progress,
+    check_record,
+    check_session,
+)
 from exorun.types import Frame, Params
 
 S = State
@@ -94,6 +104,15 @@ class Cursor:
     recaptured: bool = False  # the episode's context was captured again after a resume
 
 
+@dataclass(frozen=True)
+class SavedContext:
+    """A resumed episode's persisted context (episodes.jsonl), its frame already read back."""
+
+    pitch_rel_deg: float
+    frame: Frame | None
+    recaptured: bool
+
+
 @dataclass
 class SessionResult:
     session_id: str
@@ -123,6 +142,10 @@ class Session:
         self.resumed_finished = False
         self._episode_done_at: tuple[int, int] | None = None
         self._last_info: dict[str, Any] = {}
+        # What a resumed simulated session continues from, checked when read (see `_setup`).
+        self._saved_device: dict[str, dict[str, Any]] = {}
+        self._saved_episodes: list[tuple[int, dict[str, Any]]] = []  # (line number, entry)
+        self._saved_context: SavedContext | None = None
         meta_path = self.run_dir / "session.json"
         self.resumed = (self.run_dir / "interactions.jsonl").exists() or meta_path.exists()
         self.session_id = self._load_or_make_session_id(meta_path)
@@ -177,6 +200,10 @@ class Session:
         store = self.parts.store
         if self.resumed:
             self.records = read_jsonl(self.run_dir / "interactions.jsonl", check=check_record)
+            if self._replayable:  # all the run's own files are checked before any is used
+                device = read_jsonl(self.run_dir / "device.jsonl", check=check_device_checkpoint)
+                self._saved_device = {line["at"]: line["device"] for line in device}
+                self._saved_episodes = _read_numbered(self.run_dir / "episodes.jsonl", check_episode)
             store.reconcile(self.records)  # a kill between the two appends loses nothing
         history = store.history()
         if not self.spec.learn_from_all_frameworks:
@@ -187,6 +214,7 @@ class Session:
             self.parts.tracker.catch_up(self.records)
             if self._restore_cursor():
                 return S.DONE
+            self._saved_context = self._load_context()  # its frame is read before the device moves
         calibration = store.calibration()
         # `recalibrate` means at this session's start: a resumed session keeps its own calibration.
         if calibration is None or (self.spec.recalibrate and calibration.get("session_id") != self.session_id):
@@ -449,20 +477,51 @@ class Session:
     def _reuse_context(self) -> bool:
         """Continue a resumed episode from its persisted context; False when there is none to
         reuse (a real participant has moved on since; or the run predates episodes.jsonl)."""
-        c = self.cursor
-        if not self._replayable:
-            return False
-        key = (c.lap, c.task_index, c.episode)
-        episodes = read_jsonl(self.run_dir / "episodes.jsonl")
-        saved = next((e for e in reversed(episodes) if (e["lap"], e["task_index"], e["episode"]) == key), None)
+        saved, self._saved_context = self._saved_context, None
         if saved is None:
             return False
-        c.pitch_rel_deg = float(saved["pitch_rel_deg"])
-        c.frame = None
-        if saved["frame"] is not None:
-            c.frame = Frame(load_image(self.run_dir / saved["frame"]).rgb, saved["frame_source"])
-        c.recaptured = bool(saved["recaptured"])
+        c = self.cursor
+        c.pitch_rel_deg, c.frame, c.recaptured = saved.pitch_rel_deg, saved.frame, saved.recaptured
         return True
+
+    def _load_context(self) -> SavedContext | None:
+        """The context the episode a resume re-enters was captured with, if it is to be reused."""
+        c = self.cursor
+        if not (c.resume_in_episode and self._replayable):
+            return None
+        key = (c.lap, c.task_index, c.episode)
+        found = next(
+            ((n, e) for n, e in reversed(self._saved_episodes) if (e["lap"], e["task_index"], e["episode"]) == key),
+            None,
+        )
+        if found is None:
+            return None
+        number, saved = found
+        frame = None
+        if saved["frame"] is not None:
+            frame = Frame(self._load_frame(number, saved["frame"]).rgb, saved["frame_source"])
+        return SavedContext(float(saved["pitch_rel_deg"]), frame, bool(saved["recaptured"]))
+
+    def _load_frame(self, line: int, name: str) -> Frame:
+        """The PNG an episodes.jsonl line names, opened only if it lies inside the run directory
+        (its check allows only `frames/<name>.png`; a symlink could still point anywhere)."""
+        episodes = self.run_dir / "episodes.jsonl"
+        path = (self.run_dir / name).resolve()
+        if not path.is_relative_to(self.run_dir.resolve()):
+            problem = f"resolves to {path}, outside the run directory, so exorun did not open it"
+        elif not path.is_file():
+            problem = "does not exist"
+        else:
+            try:
+                return load_image(path)
+            except OSError as exc:  # a damaged PNG is not a disk error
+                problem = f"is not a readable image ({exc})"
+        raise CorruptFileError(
+            f"{episodes} line {line} names the episode's frame {name}, which {problem}. exorun stopped before "
+            f"using it; nothing was recorded. Put back the frame the session wrote, or remove line {line} of "
+            "episodes.jsonl: the resumed episode then captures its context anew (its remaining records say "
+            "`context: {recaptured: true}`)."
+        )
 
     @property
     def _replayable(self) -> bool:
@@ -478,11 +537,8 @@ class Session:
     def _restore_device(self) -> None:
         """A simulated session's device continues from where the killed run had left it (clock,
         ramp, gait), so everything after happens at the same simulated times."""
-        if not self._replayable:
-            return
-        saved = {line["at"]: line["device"] for line in read_jsonl(self.run_dir / "device.jsonl")}
-        if self._resume_at in saved:
-            self.parts.device.restore(saved[self._resume_at])
+        if self._replayable and self._resume_at in self._saved_device:
+            self.parts.device.restore(self._saved_device[self._resume_at])
 
     def _episode_end(self, likert: int) -> str | None:
         c, policy = self.cursor, self.parts.policy
@@ -553,7 +609,9 @@ class Session:
 
     def _load_or_make_session_id(self, meta_path: Path) -> str:
         if meta_path.exists():
-            return read_json(meta_path, check=check_session)["session_id"]
+            meta = read_json(meta_path, check=check_session)
+            self._check_same_run(meta_path, meta)
+            return meta["session_id"]
         stamp = datetime.now(UTC).strftime("%Y%m%dT%H%M%S")
         sid = f"{self.spec.participant_id}-{self.spec.framework}-{stamp}-{uuid.uuid4().hex[:6]}"
         self.run_dir.mkdir(parents=True, exist_ok=True)
@@ -565,13 +623,89 @@ class Session:
                 "framework": self.spec.framework,
                 "seed": self.spec.seed,
                 "created": _now(),
+                # The CLI writes config.yaml before the session starts; in-process sessions may have none.
+                "config_sha256": _sha256(self.run_dir / "config.yaml"),
             },
         )
         return sid
 
+    def _check_same_run(self, meta_path: Path, meta: dict[str, Any]) -> None:
+        """A resume continues the run session.json describes, under the config it began with: an
+        edited config.yaml would append another participant's (or seed's) records to this run."""
+        config = self.run_dir / "config.yaml"
+        original = meta.get("config_sha256")
+        if original is not None and _sha256(config) != original:
+            hydra_copy = self.run_dir / ".hydra" / "config.yaml"
+            if _sha256(hydra_copy) == original:
+                changed = _changed_keys(hydra_copy, config)
+                what = f"changed: {', '.join(changed)}" if changed else "its content differs"
+                restore = f"Restore it with `cp {hydra_copy} {config}` (Hydra's copy, identical to the original)"
+            else:
+                what = "it is missing" if not config.exists() else "its content differs"
+                # Hydra keeps its copy unresolved, so where the config has interpolations it is no backup.
+                restore = "Restore the original config.yaml (the run's .hydra/config.yaml is not an identical copy)"
+            raise CorruptFileError(
+                f"{config} no longer matches the run it belongs to ({what}; session.json holds the SHA-256 of the "
+                f"config the run began with, {original[:12]}…). exorun stopped before using it, so nothing was "
+                f"recorded under the changed config. {restore}, then resume again; to run under a changed config, "
+                "start a new run."
+            )
+        spec = {"participant": self.spec.participant_id, "framework": self.spec.framework, "seed": self.spec.seed}
+        differ = [f"{k} {spec[k]!r} where session.json says {meta[k]!r}" for k in spec if spec[k] != meta[k]]
+        if not differ:
+            return
+        if original is not None:  # config.yaml is the one the run began with: session.json was edited
+            raise CorruptFileError(
+                f"{meta_path} does not match the run's config.yaml, which is unchanged since the run began "
+                f"(config.yaml has {'; '.join(differ)}). exorun stopped before using it; nothing was recorded. "
+                "Set them back to config.yaml's values, then resume again."
+            )
+        raise CorruptFileError(
+            f"{config} no longer matches the run it belongs to: it has {'; '.join(differ)}. exorun stopped "
+            "before using it, so nothing was recorded under the changed config. Restore the original config.yaml, "
+            "then resume again; to run under a changed config, start a new run."
+        )
+
 
 def _now() -> str:
     return datetime.now(UTC).isoformat(timespec="microseconds")
+
+
+def _read_numbered(path: Path, check: Check) -> list[tuple[int, dict[str, Any]]]:
+    """`read_jsonl` that keeps each entry's line number, for a message about a valid line that
+    names something missing."""
+    entries = []
+    for line in scan_jsonl(path, check):
+        if line.torn:
+            break
+        if line.problem is not None:
+            raise corrupt_file_error(path, line.number, line.problem)
+        assert line.record is not None
+        entries.append((line.number, line.record))
+    return entries
+
+
+def _sha256(path: Path) -> str | None:
+    return hashlib.sha256(path.read_bytes()).hexdigest() if path.is_file() else None
+
+
+def _changed_keys(original: Path, edited: Path, most: int = 5) -> list[str]:
+    """The dotted keys whose values differ between two YAML configs (empty when either is unreadable)."""
+    try:
+        a, b = (_flatten(yaml.safe_load(p.read_text())) for p in (original, edited))
+    except (OSError, UnicodeDecodeError, yaml.YAMLError):
+        return []
+    keys = sorted(k for k in a.keys() | b.keys() if a.get(k, ...) != b.get(k, ...))
+    return keys[:most] + ([f"{len(keys) - most} more"] if len(keys) > most else [])
+
+
+def _flatten(value: Any, prefix: str = "") -> dict[str, Any]:
+    if not isinstance(value, dict):
+        return {prefix: value}
+    out: dict[str, Any] = {}
+    for k, v in value.items():
+        out.update(_flatten(v, f"{prefix}.{k}" if prefix else str(k)))
+    return out
 
 
 def _write_png(path: Path, frame: Frame) -> None:

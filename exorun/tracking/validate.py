@@ -11,12 +11,16 @@ from typing import Any
 
 import jsonschema
 
+from exorun.interpret.schema import TASKS
 from exorun.tracking.jsonl import Check, Problem
 from exorun.tracking.records import PARAMS_SCHEMA, RECORD_SCHEMA, record_id
 
 MAX_BASELINE_PITCH_DEG = 45.0  # a resting pelvis tilt beyond this is a mis-mounted IMU, not a posture
 TLX_SCALES = ("mental_demand", "physical_demand", "temporal_demand", "performance", "effort", "frustration")
 MANIFEST_STATUSES = ("RUNNING", "FINISHED", "FAILED", "KILLED")
+# A simulated device clock beyond a day is no lab session; its gait would take hours to replay.
+MAX_DEVICE_CLOCK_S = 86_400.0
+MAX_RATE_HZ = 5000.0  # the highest `hardware.rate_hz` exorun.config accepts: control ticks per simulated second
 
 # Files other than records allow keys beyond the documented ones, so a newer exorun's
 # extra fields never make an older reader refuse the file.
@@ -58,6 +62,76 @@ SESSION_SCHEMA: dict[str, Any] = {
         "framework": {"type": "string", "minLength": 1},
         "seed": {"type": "integer"},
         "created": {"type": "string"},
+        # SHA-256 of the run's config.yaml when the run began (null: none was written, an
+        # in-process session); a resume refuses a config.yaml that no longer matches it.
+        "config_sha256": {"type": ["string", "null"], "pattern": "^[0-9a-f]{64}$"},
+    },
+}
+
+_SCALE = PARAMS_SCHEMA["properties"]["scale_pct"]
+_DELAY = PARAMS_SCHEMA["properties"]["delay_s"]
+_CLOCK = {"type": "number", "minimum": 0, "maximum": MAX_DEVICE_CLOCK_S}
+# (scale_pct, delay_s) as the ramp stores them: the same envelope as the parameters.
+_RAMP_POINT = {"type": "array", "prefixItems": [_SCALE, _DELAY], "minItems": 2, "maxItems": 2}
+_MAX_TICKS = int(MAX_DEVICE_CLOCK_S * MAX_RATE_HZ)
+
+# One line of device.jsonl. A resume writes these values into the device directly, so they
+# are held to the parameter envelope here, before anything reads them. hardware=sim stores
+# only the parameters; hardware=mock also the clock, the ramp and the gait (all or none).
+DEVICE_CHECKPOINT_SCHEMA: dict[str, Any] = {
+    "type": "object",
+    "required": ["at", "device"],
+    "properties": {
+        "at": {"type": "string", "pattern": "^(start|L[1-9][0-9]*/T[0-9]+/(I[1-9][0-9]*|end))$"},
+        "device": {
+            "type": "object",
+            "required": ["params"],
+            "properties": {
+                "params": PARAMS_SCHEMA,
+                "t_s": _CLOCK,
+                "ramp": {
+                    "type": "object",
+                    "required": ["start", "target", "t0_s"],
+                    "properties": {"start": _RAMP_POINT, "target": _RAMP_POINT, "t0_s": _CLOCK},
+                },
+                "walked": {
+                    "type": "array",
+                    "items": {
+                        "type": "array",
+                        "prefixItems": [
+                            {"enum": list(TASKS)},
+                            {"type": "integer", "minimum": 0, "maximum": _MAX_TICKS},
+                        ],
+                        "minItems": 2,
+                        "maxItems": 2,
+                    },
+                },
+            },
+            "dependentRequired": {
+                "t_s": ["ramp", "walked"],
+                "ramp": ["t_s", "walked"],
+                "walked": ["t_s", "ramp"],
+            },
+        },
+    },
+}
+
+# One line of episodes.jsonl. A resumed episode opens `frame`, so it must name a PNG the
+# session wrote under the run's frames/ (the session still checks where it resolves to).
+EPISODE_SCHEMA: dict[str, Any] = {
+    "type": "object",
+    "required": ["lap", "task_index", "episode", "pitch_rel_deg", "frame", "frame_source", "recaptured"],
+    "properties": {
+        "lap": {"type": "integer", "minimum": 1},
+        "task_index": {"type": "integer", "minimum": 0},
+        "task": {"enum": list(TASKS)},
+        "episode": {"type": "integer", "minimum": 1},
+        "pitch_rel_deg": {"type": "number", "minimum": -180, "maximum": 180},
+        "frame": {"type": ["string", "null"], "pattern": "^frames/[A-Za-z0-9_-]+[.]png$"},
+        "frame_source": {"type": ["string", "null"]},
+        "recaptured": {"type": "boolean"},
+        "device_t_s": {"type": ["number", "null"], "minimum": 0, "maximum": MAX_DEVICE_CLOCK_S},
+        "timestamp": {"type": "string"},
     },
 }
 
@@ -87,6 +161,8 @@ _CALIBRATION = jsonschema.Draft202012Validator(CALIBRATION_SCHEMA)
 _SESSION = jsonschema.Draft202012Validator(SESSION_SCHEMA)
 _QUESTIONNAIRE = jsonschema.Draft202012Validator(QUESTIONNAIRE_SCHEMA)
 _MANIFEST = jsonschema.Draft202012Validator(MANIFEST_SCHEMA)
+_DEVICE_CHECKPOINT = jsonschema.Draft202012Validator(DEVICE_CHECKPOINT_SCHEMA)
+_EPISODE = jsonschema.Draft202012Validator(EPISODE_SCHEMA)
 
 
 def _schema_problems(validator: jsonschema.Draft202012Validator, value: Any) -> list[Problem]:
@@ -121,6 +197,36 @@ def check_session(meta: dict[str, Any]) -> list[Problem]:
     return _schema_problems(_SESSION, meta)
 
 
+def check_device_checkpoint(line: dict[str, Any]) -> list[Problem]:
+    """A device checkpoint (`device.jsonl`): the schema, then what it cannot say about the numbers."""
+    problems = _schema_problems(_DEVICE_CHECKPOINT, line)
+    if problems or "t_s" not in line["device"]:
+        return problems
+    device = line["device"]
+    t_s = device["t_s"]
+    if device["ramp"]["t0_s"] > t_s:
+        problems.append(Problem("device/ramp/t0_s", f"{device['ramp']['t0_s']} is after the clock t_s = {t_s}"))
+    for i, (_, ticks) in enumerate(device["walked"]):
+        if not isinstance(ticks, int):  # JSON Schema counts 2.0 as an integer; a tick count is not
+            problems.append(Problem(f"device/walked/{i}/1", f"{ticks!r} is not a whole number of ticks"))
+    if problems:
+        return problems
+    # Each walked tick advanced the clock by 1 / rate_hz: more ticks than the clock allows at the
+    # fastest rate is a gait the device never walked (and replaying it could take hours).
+    walked = sum(ticks for _, ticks in device["walked"])
+    if walked > t_s * MAX_RATE_HZ + len(device["walked"]):
+        problems.append(Problem("device/walked", f"{walked} ticks walked is more than t_s = {t_s} s allows"))
+    return problems
+
+
+def check_episode(entry: dict[str, Any]) -> list[Problem]:
+    """An episode's captured context (`episodes.jsonl`)."""
+    problems = _schema_problems(_EPISODE, entry)
+    if not problems and entry["frame"] is not None and entry["frame_source"] is None:
+        problems.append(Problem("frame_source", "is null, but a frame is named"))
+    return problems
+
+
 def check_questionnaire(answers: dict[str, Any]) -> list[Problem]:
     return _schema_problems(_QUESTIONNAIRE, answers)
 
@@ -129,15 +235,27 @@ def check_manifest(manifest: dict[str, Any]) -> list[Problem]:
     return _schema_problems(_MANIFEST, manifest)
 
 
+def check_oracle(line: dict[str, Any]) -> list[Problem]:
+    """A line of a study's `oracle.jsonl`: the record it scores and the Likert points it lost (>= 0)."""
+    problems = []
+    if not isinstance(line.get("record_id"), str) or not line["record_id"]:
+        problems.append(Problem("record_id", f"{line.get('record_id')!r} is not a record id (a non-empty string)"))
+    regret = line.get("regret")
+    if isinstance(regret, bool) or not isinstance(regret, int | float) or regret < 0:
+        problems.append(Problem("regret", f"{regret!r} is not a number >= 0"))
+    return problems
+
+
 # Every file exorun writes and may read back, by name, with its check (None: any JSON object).
 JSONL_CHECKS: dict[str, Check | None] = {
     "interactions.jsonl": check_record,
     "history.jsonl": check_record,
     "progress.jsonl": check_progress,
     "events.jsonl": None,
-    "episodes.jsonl": None,  # parsed (JSON objects, no NaN); read back only by a resume
-    "device.jsonl": None,
+    "episodes.jsonl": check_episode,
+    "device.jsonl": check_device_checkpoint,
     "questionnaires.jsonl": check_questionnaire,
+    "oracle.jsonl": check_oracle,
 }
 JSON_CHECKS: dict[str, Check | None] = {
     "calibration.json": check_calibration,
