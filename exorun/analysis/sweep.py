@@ -5,6 +5,7 @@ bootstrap CI over its jobs. Runs as a Hydra callback after every multirun, and a
 from __future__ import annotations
 
 import json
+import math
 import sys
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -38,17 +39,72 @@ def _ci(values: Sequence[float], seed: int = 0, resamples: int = 2000) -> tuple[
     return mean, float(lo), float(hi)
 
 
-def collect_jobs(sweep_dir: Path) -> list[dict[str, Any]]:
+def collect_jobs(sweep_dir: Path, skipped: list[dict[str, str]] | None = None) -> list[dict[str, Any]]:
+    """Every job's overrides and summary. A malformed job (unreadable summary.json or
+    overrides, missing metrics) is left out, and noted in `skipped` when it is given."""
     jobs = []
     for summary_path in sorted(sweep_dir.glob("*/summary.json")):
         job_dir = summary_path.parent
         overrides_path = job_dir / ".hydra" / "overrides.yaml"
-        overrides = yaml.safe_load(overrides_path.read_text()) if overrides_path.exists() else []
-        summary = json.loads(summary_path.read_text())
-        if "laps" not in summary:
+        summary, problem = _read_summary(summary_path)
+        if summary is not None and "laps" not in summary and "study" in summary:
             continue  # a study inside a sweep has its own report
+        if summary is not None:
+            problem = _summary_problem(summary)
+        overrides, bad_overrides = _read_overrides(overrides_path)
+        where = summary_path
+        if problem is None and bad_overrides is not None:
+            where, problem = overrides_path, bad_overrides
+        if problem is not None:
+            if skipped is not None:
+                skipped.append({"dir": job_dir.name, "file": str(where), "problem": problem})
+            continue
         jobs.append({"dir": job_dir.name, "overrides": overrides, "summary": summary})
     return jobs
+
+
+def _read_summary(path: Path) -> tuple[dict[str, Any] | None, str | None]:
+    """A job's summary.json and what is wrong with it. Lenient JSON (a NaN in a field the table
+    does not read must not drop a job); the metrics it reads are checked by `_summary_problem`."""
+    try:
+        value = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        return None, f"is unreadable ({' '.join(str(exc).split())})"
+    if not isinstance(value, dict):
+        return None, f"is a JSON {type(value).__name__}, not an object"
+    return value, None
+
+
+def _read_overrides(path: Path) -> tuple[list[str], str | None]:
+    """A job's overrides (Hydra's record of its command line) and what is wrong with them."""
+    if not path.exists():
+        return [], None
+    try:
+        value = yaml.safe_load(path.read_text(encoding="utf-8"))
+    except (OSError, yaml.YAMLError, UnicodeDecodeError) as exc:
+        return [], f"is unreadable ({' '.join(str(exc).split())})"
+    if not isinstance(value, list) or not all(isinstance(o, str) for o in value):
+        return [], "is not a list of overrides"
+    return value, None
+
+
+def _summary_problem(summary: Mapping[str, Any]) -> str | None:
+    """What a session summary lacks that the sweep table reads (None: nothing)."""
+    laps = summary.get("laps")
+    if not isinstance(laps, dict) or "lap_1" not in laps:
+        return "has no per-lap metrics (`laps.lap_1`)"
+    for key, lap in laps.items():
+        if not (key.startswith("lap_") and key[4:].isdigit()) or not isinstance(lap, dict):
+            return f"has `laps.{key}`, which is not a lap's metrics"
+        for _, metric, _, _ in METRICS:
+            if metric not in lap:
+                return f"lacks `laps.{key}.{metric}`"
+            value = lap[metric]
+            if value is not None and (
+                isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value)
+            ):
+                return f"has {value!r} at `laps.{key}.{metric}`, not a finite number"
+    return None
 
 
 def _key(override: str) -> str:
@@ -63,7 +119,10 @@ def config_key(overrides: Sequence[str], varying: set[str] | None = None) -> str
 
 
 def summarize_sweep(sweep_dir: Path) -> dict[str, Any]:
-    jobs = collect_jobs(sweep_dir)
+    """The sweep table over the jobs whose summary.json is sound; `skipped` lists the others
+    (file and problem), in sweep_summary.json and .md too, so a damaged job never hides."""
+    skipped: list[dict[str, str]] = []
+    jobs = collect_jobs(sweep_dir, skipped)
     values: dict[str, set[str]] = {}
     for job in jobs:
         for o in job["overrides"]:
@@ -89,9 +148,14 @@ def summarize_sweep(sweep_dir: Path) -> dict[str, Any]:
                     values.append(lap[metric])
             row["metrics"][label] = None if not values else dict(zip(("mean", "lo", "hi"), _ci(values), strict=True))
         rows.append(row)
-    out = {"sweep_dir": str(sweep_dir), "jobs": len(jobs), "fixed": fixed, "configurations": rows}
+    out = {"sweep_dir": str(sweep_dir), "jobs": len(jobs), "fixed": fixed, "configurations": rows, "skipped": skipped}
     (sweep_dir / "sweep_summary.json").write_text(json.dumps(out, indent=2))
-    (sweep_dir / "sweep_summary.md").write_text(render_markdown(out))
+    markdown = render_markdown(out)
+    if skipped:
+        markdown += "\nLeft out (malformed job summaries):\n\n" + "".join(
+            f"- `{s['file']}` {s['problem']}\n" for s in skipped
+        )
+    (sweep_dir / "sweep_summary.md").write_text(markdown)
     return out
 
 

@@ -4,17 +4,27 @@
 Hydra's compose API, runs them in the declared or counterbalanced order with one shared
 participant store (so calibration happens once per participant), logs each session as an
 MLflow child run of the study's parent run, and writes summary.json, report.md and figures.
+
+`exorun resume=<study dir>` continues a study: it reads the overrides the study was started
+with back from study.json, skips every session that has a summary.json, resumes an
+interrupted one from its own config.yaml, and scores each record in oracle.jsonl once.
 """
 
 from __future__ import annotations
 
 import json
+import os
+import re
 from collections.abc import Sequence
 from dataclasses import dataclass
+from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
+import yaml
 from hydra import compose
+from hydra.core.global_hydra import GlobalHydra
+from hydra.errors import HydraException
 from omegaconf import DictConfig, OmegaConf, open_dict
 from rich.console import Console
 from rich.table import Table
@@ -23,12 +33,13 @@ from exorun.analysis.figures import fig_comparison, fig_outcomes, fig_satisfacti
 from exorun.analysis.report import render_report
 from exorun.analysis.study import episode_rows, summarize
 from exorun.analysis.table import fmt
-from exorun.config import validate
-from exorun.errors import ConfigError
+from exorun.config import _bool, _choice, _get, _int, _num, validate
+from exorun.errors import ConfigError, CorruptFileError, RecordError
 from exorun.factory import build_components, build_participant, build_tracker, build_world, session_spec
 from exorun.participants.population import draw_user
 from exorun.protocol.session import Session
-from exorun.tracking.jsonl import JsonlWriter, read_jsonl
+from exorun.tracking.jsonl import JsonlWriter, Problem, corrupt_file_error, inspect_json, read_json, read_jsonl
+from exorun.tracking.validate import check_oracle, check_record
 from exorun.types import Params, keyed_rng
 from exorun.ui import progress_bar
 
@@ -38,6 +49,21 @@ FIGURES = (
     "fig5_3_settled_parameters.png",
     "framework_comparison.png",
 )
+# What run_study writes first: the overrides it was given, so a resume composes the sessions
+# it has not run yet exactly as the original command line would have.
+STUDY_FILE = "study.json"
+ORDERS = ("declared", "counterbalanced")
+MAX_COHORT = 1000  # participants; each runs every framework in this one process: beyond, split the study
+# Fewer resamples than this make the 2.5/97.5 % percentiles of a 95 % CI mostly noise; more
+# than the maximum only costs time (the CI's Monte Carlo error is already far below 0.01).
+MIN_RESAMPLES, MAX_RESAMPLES = 100, 100_000
+# Population jitter (standard deviations), bounded by what the drawn values may span: the
+# parameter envelope (0–30 %, 0–0.3 s), the tilt a mounted IMU accepts, a factor of e.
+POPULATION_SD_MAX = {"scale_sd_pct": 30.0, "delay_sd_s": 0.3, "tilt_sd_deg": 45.0, "weight_cv": 1.0}
+STUDY_NAME = re.compile(r"[A-Za-z0-9_.-]{1,64}")
+# Overrides a resume does not pass on: a fault injected once is not injected again (as for
+# a resumed session), and `resume=` belongs to the invocation, not to the study.
+NOT_RESUMED = ("debug.sigkill_after_records", "resume")
 
 
 @dataclass(frozen=True)
@@ -71,14 +97,85 @@ def plan_sessions(study: DictConfig, seed: int, cohort: int | None) -> list[Plan
     return plan
 
 
+def validate_study(cfg: DictConfig) -> None:
+    """Raise ConfigError on the first invalid study setting (`cohort`, `seed`, `study.*`),
+    before run_study writes anything; each session's own config is validated as it is composed."""
+    if not OmegaConf.is_dict(cfg.get("study")):
+        raise ConfigError("`study` must be a mapping (set by a protocol file): run a study with protocol=pilot.")
+    cohort = _get(cfg, "cohort")
+    if cohort is not None and not _whole(cohort, 2, MAX_COHORT):
+        raise ConfigError(
+            f"`cohort` = {cohort!r} is not allowed: pass a whole number of simulated participants from 2 to "
+            f"{MAX_COHORT} (cohort=30), or leave it null to run `study.participants`."
+        )
+    _int(cfg, "seed", 0)
+    name = _get(cfg, "study.name")
+    if not isinstance(name, str) or not STUDY_NAME.fullmatch(name):
+        raise ConfigError(
+            f"`study.name` = {name!r} is not allowed: it names the run directory and the MLflow parent run, "
+            "so use 1–64 letters, digits, `_`, `-` or `.`."
+        )
+    _group_names(cfg, "study.participants", "user")
+    _group_names(cfg, "study.frameworks", "framework")
+    _group_names(cfg, "study.population.profiles", "user")
+    _choice(cfg, "study.order", ORDERS)
+    _bool(cfg, "study.paired_seeds")
+    resamples = _get(cfg, "study.bootstrap_resamples")
+    if not _whole(resamples, MIN_RESAMPLES, MAX_RESAMPLES):
+        raise ConfigError(
+            f"`study.bootstrap_resamples` = {resamples!r} is not allowed: the participant bootstrap needs a whole "
+            f"number of resamples from {MIN_RESAMPLES} to {MAX_RESAMPLES} (the pilot uses 2000)."
+        )
+    for key, most in POPULATION_SD_MAX.items():
+        _num(cfg, f"study.population.{key}", 0.0, most)
+
+
+def _whole(value: Any, lo: int, hi: int) -> bool:
+    """An integer in [lo, hi]; YAML's true/false are not numbers, nor is 2.0 a count."""
+    return isinstance(value, int) and not isinstance(value, bool) and lo <= value <= hi
+
+
+def _group_names(cfg: DictConfig, key: str, group: str) -> list[str]:
+    """A non-empty list of distinct options of a config group (checked against the group when
+    Hydra is initialised, i.e. always when composing; `exorun-report` reads a finished study)."""
+    value = _get(cfg, key)
+    choices = _group_options(group)
+    hint = f"; choose from: {', '.join(choices)}" if choices else ""
+    if not OmegaConf.is_list(value) or not value or not all(isinstance(v, str) for v in value):
+        raise ConfigError(f"`{key}` = {value!r} must be a non-empty list of {group}/ config names{hint}.")
+    names = [str(v) for v in value]
+    for name in names:
+        if names.count(name) > 1:
+            raise ConfigError(f"`{key}` lists {name!r} twice: each may appear once (a study compares distinct ones).")
+        if choices and name not in choices:
+            raise ConfigError(f"`{key}` lists {name!r}, which is not a {group}/ config{hint}.")
+    return names
+
+
+def _group_options(group: str) -> list[str]:
+    gh = GlobalHydra.instance()
+    if not gh.is_initialized():
+        return []
+    return [o for o in gh.config_loader().get_group_options(group) if not o.startswith("_")]
+
+
 def session_config(
     base_overrides: Sequence[str], planned: PlannedSession, study_cfg: DictConfig, study_dir: Path
 ) -> DictConfig:
-    cfg = compose("config", overrides=[*base_overrides, f"user={planned.profile}", f"framework={planned.framework}"])
+    overrides = [*base_overrides, f"user={planned.profile}", f"framework={planned.framework}"]
+    try:
+        cfg = compose("config", overrides=overrides)
+    except HydraException as exc:  # MissingConfigException is also an OSError: not a disk problem here
+        raise ConfigError(
+            f"cannot compose session {planned.index + 1} ({planned.participant} · {planned.framework}) from "
+            f"the overrides {' '.join(overrides)}: {_one_paragraph(exc)}. Check `study.participants`, "
+            "`study.frameworks`, `study.population.profiles` and the command line's overrides."
+        ) from None
     with open_dict(cfg):
         cfg.seed = planned.seed
         cfg.study = None
         cfg.cohort = None
+        cfg.resume = None
         cfg.store.dir = str(study_dir / "participants")
         cfg.ui.progress = False
         if planned.participant != planned.profile:
@@ -97,18 +194,39 @@ def run_study(
     console: Console,
     show_progress: bool = True,
 ) -> dict[str, Any]:
+    """Run (or, with `cfg.resume` set, continue) the study in `study_dir`; its summary.
+
+    A resume ignores `task_overrides`: the sessions are composed from the overrides the study
+    was started with (study.json), so it cannot turn into another study half-way."""
+    validate_study(cfg)
+    resuming = bool(cfg.get("resume"))
+    if resuming:
+        finished = _finished_summary(study_dir)
+        if finished is not None:  # nothing left to do: change nothing, report it again
+            return finished
+        overrides = [o for o in stored_overrides(study_dir) if _key(o) not in NOT_RESUMED]
+    else:
+        if (study_dir / STUDY_FILE).exists():
+            raise ConfigError(f"{study_dir} already holds a study: continue it with `exorun resume={study_dir}`.")
+        overrides = [o for o in task_overrides if _key(o) != "resume"]
     study = cfg.study
     cohort = None if cfg.cohort is None else int(cfg.cohort)
-    if cohort is not None and cohort < 2:
-        raise ConfigError(f"`cohort` = {cohort}: a cohort needs at least 2 participants.")
-    base = [o for o in task_overrides if o.split("=")[0].lstrip("+~") not in ("user", "framework", "seed")]
+    base = [o for o in overrides if _key(o) not in ("user", "framework", "seed")]
     plan = plan_sessions(study, int(cfg.seed), cohort)
     # Compose and validate every session before any runs: a bad value fails the whole study up front.
     configs = [session_config(base, p, cfg, study_dir) for p in plan]
-    study_dir.mkdir(parents=True, exist_ok=True)
-    OmegaConf.save(cfg, study_dir / "config.yaml", resolve=True)
+    if resuming:  # a session that started runs on from the config it started with
+        configs = [
+            load_session_config(_session_dir(study_dir, p), p) if _started(_session_dir(study_dir, p)) else c
+            for p, c in zip(plan, configs, strict=True)
+        ]
+    else:
+        study_dir.mkdir(parents=True, exist_ok=True)
+        OmegaConf.save(cfg, study_dir / "config.yaml", resolve=True)
+        _write_atomic(study_dir / STUDY_FILE, {"overrides": overrides, "sessions": len(plan), "created": _now()})
+    scored = {o["record_id"] for o in read_jsonl(study_dir / "oracle.jsonl", check=check_oracle)}
     parent = _parent_tracker(cfg, study_dir, launch_dir)
-    parent.start(f"study-{study.name}")
+    parent.start(f"study-{study.name}", resumed=resuming)
     oracle = JsonlWriter(study_dir / "oracle.jsonl")
     records: list[dict[str, Any]] = []
     progress = progress_bar(console, show_progress)
@@ -117,17 +235,24 @@ def run_study(
             bar = progress.add_task("study", total=len(plan))
             for planned, scfg in zip(plan, configs, strict=True):
                 progress.update(bar, description=f"{planned.participant} · {planned.framework}")
-                run_dir = study_dir / "sessions" / f"{planned.index:02d}_{planned.participant}_{planned.framework}"
-                run_dir.mkdir(parents=True, exist_ok=True)
-                OmegaConf.save(scfg, run_dir / "config.yaml", resolve=True)
-                parts = build_components(scfg, run_dir, launch_dir, parent_tracker=parent)
-                result = Session(session_spec(scfg), parts, run_dir).run()
-                records += result.records
-                _write_oracle(oracle, scfg, result.records)
+                run_dir = _session_dir(study_dir, planned)
+                done = (run_dir / "summary.json").exists()
+                if done:  # finished before a kill: its records are final, it is not run again
+                    session_records = read_jsonl(run_dir / "interactions.jsonl", check=check_record)
+                else:
+                    if not _started(run_dir):
+                        run_dir.mkdir(parents=True, exist_ok=True)
+                        OmegaConf.save(scfg, run_dir / "config.yaml", resolve=True)
+                    parts = build_components(scfg, run_dir, launch_dir, parent_tracker=parent)
+                    session_records = Session(session_spec(scfg), parts, run_dir).run().records
+                records += session_records
+                # A kill between a session's end and its oracle lines leaves some unscored: score those once.
+                _write_oracle(oracle, scfg, [r for r in session_records if r["record_id"] not in scored])
                 progress.advance(bar)
                 if not show_progress:
+                    what = "already done" if done else "done"
                     console.log(
-                        f"session {planned.index + 1}/{len(plan)}: {planned.participant} · {planned.framework} done"
+                        f"session {planned.index + 1}/{len(plan)}: {planned.participant} · {planned.framework} {what}"
                     )
     except BaseException:
         parent.finish("FAILED")
@@ -146,8 +271,9 @@ def write_study_outputs(
     plan: Sequence[PlannedSession],
     configs: Sequence[DictConfig],
 ) -> dict[str, Any]:
-    """summary.json, report.md, figures — recomputable from the sessions' files alone."""
-    regret = {r["record_id"]: r["regret"] for r in read_jsonl(study_dir / "oracle.jsonl")}
+    """summary.json, report.md, figures — recomputable from the sessions' files alone.
+    summary.json comes last: a study that has one is finished (a resume then changes nothing)."""
+    regret = {r["record_id"]: r["regret"] for r in read_jsonl(study_dir / "oracle.jsonl", check=check_oracle)}
     rows = episode_rows(records, regret)
     frameworks = list(dict.fromkeys(cfg.study.frameworks))
     laps = int(cfg.track.laps)
@@ -160,7 +286,7 @@ def write_study_outputs(
         "cohort": cfg.cohort,
         "synthetic": True,
     }
-    (study_dir / "summary.json").write_text(json.dumps(summary, indent=2))
+    text = json.dumps(summary, indent=2)
     figures = study_dir / "figures"
     figures.mkdir(exist_ok=True)
     fig_satisfaction(summary, frameworks, laps, figures / FIGURES[0])
@@ -179,6 +305,7 @@ def write_study_outputs(
     }
     report = render_report(summary, meta, [f"figures/{f}" for f in FIGURES])
     (study_dir / "report.md").write_text(report)
+    _write_atomic(study_dir / "summary.json", text)
     return summary
 
 
@@ -205,6 +332,8 @@ def study_table(summary: dict[str, Any]) -> Table:
 
 def _write_oracle(oracle: JsonlWriter, cfg: DictConfig, records: list[dict[str, Any]]) -> None:
     """Simulation only, after the fact: what each applied setting lost against the hidden optimum."""
+    if not records:
+        return
     person = build_participant(cfg, build_world(cfg))
     for r in records:
         oracle.append(
@@ -237,14 +366,133 @@ def _parent_tracker(cfg: DictConfig, study_dir: Path, launch_dir: Path) -> Any:
 
 
 def recompute_study(study_dir: Path) -> dict[str, Any]:
-    """Rebuild summary.json, report.md and figures from the files a study left on disk."""
-    cfg = OmegaConf.load(study_dir / "config.yaml")
-    plan, configs, records = [], [], []
-    for i, run_dir in enumerate(sorted(p for p in (study_dir / "sessions").iterdir() if p.is_dir())):
-        scfg = OmegaConf.load(run_dir / "config.yaml")
-        plan.append(
-            PlannedSession(i, str(scfg.user.id), str(scfg.user.id), i, str(scfg.framework.name), int(scfg.seed))
+    """Rebuild summary.json, report.md and figures from the files a finished study left on disk.
+    Every problem is an ExorunError naming the file (exorun-report prints it as one paragraph)."""
+    path = study_dir / "config.yaml"
+    cfg = load_yaml(path)
+    try:
+        validate_study(cfg)
+        plan = plan_sessions(cfg.study, int(cfg.seed), None if cfg.cohort is None else int(cfg.cohort))
+    except ConfigError as exc:
+        raise CorruptFileError(f"{path} is not a valid study config: {exc}") from None
+    configs, records = [], []
+    for planned in plan:
+        run_dir = _session_dir(study_dir, planned)
+        if not (run_dir / "summary.json").exists():
+            raise RecordError(
+                f"{run_dir} has no summary.json: session {planned.index + 1} of {len(plan)} did not finish, so the "
+                f"study has no report yet. Finish it with `exorun resume={study_dir}` (it writes the report)."
+            )
+        configs.append(load_session_config(run_dir, planned))
+        records += read_jsonl(run_dir / "interactions.jsonl", check=check_record)
+    return write_study_outputs(study_dir, cfg, records, plan, configs)
+
+
+def load_yaml(path: Path) -> DictConfig:
+    """A config.yaml exorun wrote, or CorruptFileError naming it (in one paragraph)."""
+    backup = path.parent / ".hydra" / "config.yaml"
+    restore = (
+        f"Restore it from {backup} (the unresolved original) or a backup."
+        if backup.is_file()
+        else "Restore it from a backup: it is the config this run began with."
+    )
+    if not path.is_file():
+        raise CorruptFileError(f"{path} is missing: exorun wrote it when the run began and needs it. {restore}")
+    try:
+        cfg = OmegaConf.load(path)
+    except Exception as exc:  # YAML/UTF-8 errors of every kind: name the file, not the parser
+        raise CorruptFileError(
+            f"{path} is unreadable ({type(exc).__name__}: {_one_paragraph(exc)}). Nothing was changed. {restore}"
+        ) from None
+    if not OmegaConf.is_dict(cfg):
+        raise CorruptFileError(f"{path} is not a YAML mapping, so not an exorun config. {restore}")
+    return cfg  # type: ignore[return-value]
+
+
+def load_session_config(run_dir: Path, planned: PlannedSession) -> DictConfig:
+    """A started session's own config.yaml, checked against the study's plan for its directory."""
+    path = run_dir / "config.yaml"
+    cfg = load_yaml(path)
+    found = tuple(OmegaConf.select(cfg, k) for k in ("user.id", "framework.name", "seed"))
+    expected = (planned.participant, planned.framework, planned.seed)
+    if found != expected:
+        raise RecordError(
+            f"{path} is for participant, framework, seed {found}, but the study's plan puts "
+            f"{expected} in {run_dir.name}: the session directory does not belong to this study. Move it "
+            "aside, or restore the study's own config.yaml."
         )
-        configs.append(scfg)
-        records += read_jsonl(run_dir / "interactions.jsonl")
-    return write_study_outputs(study_dir, cfg, records, plan, configs)  # type: ignore[arg-type]
+    if not OmegaConf.is_dict(OmegaConf.select(cfg, "user.preferences")):
+        raise CorruptFileError(f"{path} has no `user.preferences`, so it is not an exorun session config.")
+    with open_dict(cfg):
+        cfg.debug.sigkill_after_records = None  # a fault injected once is not injected again
+    return cfg
+
+
+def stored_overrides(study_dir: Path) -> list[str]:
+    """The overrides the study was started with: study.json, or Hydra's record of the command
+    line for a study started before study.json existed."""
+    path = study_dir / STUDY_FILE
+    if path.exists():
+        return list(read_json(path, check=check_study_file)["overrides"])
+    hydra_file = study_dir / ".hydra" / "overrides.yaml"
+    if not hydra_file.is_file():
+        raise ConfigError(
+            f"cannot resume the study in {study_dir}: it has neither {STUDY_FILE} nor .hydra/overrides.yaml, so "
+            "the overrides it was started with are unknown. Start the study again in a new directory."
+        )
+    try:
+        value = yaml.safe_load(hydra_file.read_text(encoding="utf-8"))
+    except (yaml.YAMLError, UnicodeDecodeError) as exc:
+        raise corrupt_file_error(hydra_file, None, f"is not valid YAML ({_one_paragraph(exc)})") from None
+    if not isinstance(value, list) or not all(isinstance(o, str) for o in value):
+        raise corrupt_file_error(hydra_file, None, "is not a list of overrides")
+    return value
+
+
+def check_study_file(meta: dict[str, Any]) -> list[Problem]:
+    overrides = meta.get("overrides")
+    if not isinstance(overrides, list) or not all(isinstance(o, str) for o in overrides):
+        return [Problem("overrides", f"{overrides!r} is not a list of override strings")]
+    return []
+
+
+def _finished_summary(study_dir: Path) -> dict[str, Any] | None:
+    """The summary of a finished study; None when it is unfinished, or its summary.json is
+    unreadable (then the resume rewrites it from the sessions, all of which are skipped)."""
+    path = study_dir / "summary.json"
+    if not path.exists():
+        return None
+    summary, _, problem = inspect_json(path)
+    if problem is not None or summary is None or not {"study", "frameworks"} <= summary.keys():
+        return None
+    return summary
+
+
+def _key(override: str) -> str:
+    return override.split("=")[0].lstrip("+~")
+
+
+def _session_dir(study_dir: Path, planned: PlannedSession) -> Path:
+    return study_dir / "sessions" / f"{planned.index:02d}_{planned.participant}_{planned.framework}"
+
+
+def _started(run_dir: Path) -> bool:
+    """The session wrote state of its own (Session resumes from it); config.yaml alone may be half-written."""
+    return (run_dir / "session.json").exists() or (run_dir / "interactions.jsonl").exists()
+
+
+def _one_paragraph(exc: BaseException) -> str:
+    """Hydra's and YAML's multi-line messages as one line, without Hydra's config search path."""
+    text = str(exc).split("Config search path")[0]
+    return " ".join(text.split()).rstrip(".")
+
+
+def _write_atomic(path: Path, data: dict[str, Any] | str) -> None:
+    """A reader sees the old file or the new one, never half of one (summary.json marks a finished study)."""
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text(data if isinstance(data, str) else json.dumps(data, indent=2))
+    os.replace(tmp, path)
+
+
+def _now() -> str:
+    return datetime.now(UTC).isoformat(timespec="seconds")
