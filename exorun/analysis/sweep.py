@@ -260,6 +260,8 @@ class SweepCallback(Callback):
         if out["jobs"]:
             console.print(sweep_table(out))
             console.print(f"sweep summary: {sweep_dir / 'sweep_summary.md'}", soft_wrap=True)
+        for bad in out.get("skipped", []):
+            console.print(f"[yellow]left out of the table: {bad['file']} {bad['problem']}[/]", soft_wrap=True)
         failed = failed_jobs(sweep_dir)
         if failed:  # the sweep did not do what was asked: say which jobs, and exit non-zero
             table = Table(title=f"{len(failed)} job(s) failed", title_style="bold red")
