@@ -58,3 +58,28 @@ def cli(tmp_path):
         return proc
 
     return _cli
+
+
+# Two tiers: `pytest -m "not slow"` is the fast loop (pure units and in-process sessions);
+# anything that starts exorun as a real process (the `cli` fixture, or `exorun_cmd`) is `slow`.
+# The README's test command runs both.
+SLOW_MODULES = {
+    "test_concurrency",
+    "test_console",
+    "test_integrity",
+    "test_mlflow_integrity",
+    "test_os_errors",
+    "test_resume_checks",
+    "test_resume_device",
+    "test_speech",
+    "test_study_integrity",
+    "test_sweeps",
+}
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        module = item.module.__name__.rsplit(".", 1)[-1] if item.module else ""
+        uses_process = "cli" in getattr(item, "fixturenames", ()) or module in SLOW_MODULES
+        if uses_process or "subprocess" in item.name or "sigkill" in item.name:
+            item.add_marker(pytest.mark.slow)
