@@ -25,6 +25,7 @@ from exorun.config import validate
 from exorun.errors import ConfigError, CorruptFileError, ExorunError
 from exorun.factory import build_components, session_spec
 from exorun.protocol.session import Session
+from exorun.tracking.jsonl import read_json
 from exorun.tracking.lock import LOCK_NAME, DirLock, LockHeld, is_locked
 from exorun.ui import SessionProgress
 
@@ -91,6 +92,8 @@ def run_session(cfg: DictConfig, run_dir: Path, launch_dir: Path, show_progress:
         validate(cfg)
     except OmegaConfBaseException as exc:  # e.g. a resumed config.yaml with `user: 1` or a broken ${...}
         raise ConfigError(f"the config cannot be read: {type(exc).__name__}: {str(exc).splitlines()[0]}") from None
+    if cfg.resume and (run_dir / "summary.json").exists():  # finished: touch nothing, not even the CAN log
+        return _finished_summary(run_dir), None
     parts = build_components(cfg, run_dir, launch_dir)
     check = getattr(parts.interpreter, "check", None)
     if check is not None:
@@ -107,6 +110,19 @@ def run_session(cfg: DictConfig, run_dir: Path, launch_dir: Path, show_progress:
         result = session.run()
     describe = getattr(parts.tracker, "describe", None)
     return result.summary, describe() if describe else None
+
+
+def _finished_summary(run_dir: Path) -> dict:
+    path = run_dir / "summary.json"
+    try:
+        summary = read_json(path)
+        _ = summary["participant"], summary["framework"], summary["seed"], summary["laps"]
+    except (KeyError, TypeError):
+        raise CorruptFileError(
+            f"{path} is not a session summary. Move it aside and resume again: the session's records "
+            "are intact and the resume rewrites it."
+        ) from None
+    return summary
 
 
 def main() -> None:
@@ -129,6 +145,9 @@ def main() -> None:
 
 
 NO_VALUE = ("", "null", "None", "''", '""', "~")
+PATH_KEYS = ("hydra.run.dir", "hydra.sweep.dir")
+# Hydra keys whose change would let runs share or escape a directory.
+OWNED_HYDRA_KEYS = ("hydra.run", "hydra.sweep", "hydra.sweep.subdir", "hydra.output_subdir", "hydra.job.chdir")
 # Set by main() when the command line names an output directory that does not exist yet:
 # its first missing ancestor, the highest folder a rejection may remove again.
 _created_root: Path | None = None
@@ -153,6 +172,16 @@ def check_output_overrides(argv: list[str], cwd: Path) -> None:
     args = _overrides(argv)
     resume = args.get("resume", "")
     resume = "" if resume in NO_VALUE else resume
+    for key, value in args.items():
+        if key in OWNED_HYDRA_KEYS or (key.startswith(("hydra.run.", "hydra.sweep.")) and key not in PATH_KEYS):
+            raise ConfigError(
+                f"`{key}` is set by exorun itself (it keeps every run in a directory of its own); "
+                "choose where runs go with hydra.run.dir=/path or hydra.sweep.dir=/path."
+            )
+        if key in (*PATH_KEYS, "resume") and "${" in value:
+            raise ConfigError(f"`{key}` = {value!r}: give a plain path (no ${{...}} interpolation).")
+    if resume and args.get("hydra.run.dir", "") not in NO_VALUE:
+        raise ConfigError("`resume=` continues a run in its own directory: drop `hydra.run.dir` from the command.")
     named = {k: args[k] for k in ("hydra.run.dir", "hydra.sweep.dir") if args.get(k, "") not in NO_VALUE}
     if resume:
         named["resume"] = resume

@@ -288,13 +288,15 @@ def build_components(cfg: DictConfig, run_dir: Path, launch_dir: Path, parent_tr
     store_root = Path(cfg.store.dir) if cfg.store.dir else run_dir / "participants"
     if not store_root.is_absolute():
         store_root = launch_dir / store_root
+    # The participant's lock first: a refused second writer must not have touched the device or its CAN log.
+    store = ParticipantStore(store_root, str(cfg.user.id), exclusive=True)
     return Components(
         participant=build_participant(cfg, world),
         device=build_device(cfg, world, run_dir),
         camera=build_camera(cfg, world),
         interpreter=build_interpreter(cfg),
         policy=build_policy(cfg),
-        store=ParticipantStore(store_root, str(cfg.user.id), exclusive=True),
+        store=store,
         tracker=build_tracker(cfg, run_dir, launch_dir, parent_tracker),
         speech=build_speech(cfg),
         keep_audio=bool(cfg.asr.keep_audio),

@@ -42,6 +42,7 @@ class FakeVlm:
         self.requests: list[dict[str, Any]] = []
         self.faults: deque[str] = deque()
         self.injected: list[str] = []
+        self.duration: Any = None  # set to report this value for every *_duration (e.g. NaN)
         self.rules = RulesInterpreter()
         self.server = ThreadingHTTPServer(("127.0.0.1", 0), self._handler())
         self.server.daemon_threads = True
@@ -167,10 +168,10 @@ class FakeVlm:
                         "created_at": "2026-12-12T00:00:00Z",
                         "message": {"role": "assistant", "content": content},
                         "done": True,
-                        "total_duration": server_ns,
-                        "load_duration": 0,
-                        "prompt_eval_duration": server_ns // 2,
-                        "eval_duration": server_ns // 2,
+                        "total_duration": server_ns if fake.duration is None else fake.duration,
+                        "load_duration": 0 if fake.duration is None else fake.duration,
+                        "prompt_eval_duration": server_ns // 2 if fake.duration is None else fake.duration,
+                        "eval_duration": server_ns // 2 if fake.duration is None else fake.duration,
                         "eval_count": 40,
                     }
                 return self._send(200, body)

@@ -253,3 +253,16 @@ def test_sim_frames_are_real_jpegs():
     b64 = jpeg_base64(render_scene("stair_descent", "outdoor", 0, "x", size=448), max_side=448)
     with Image.open(io.BytesIO(base64.b64decode(b64))) as img:
         assert img.format == "JPEG" and img.size == (448, 448)
+
+
+@pytest.mark.parametrize("duration", [float("nan"), float("inf"), -5, 10**400, "soon"])
+def test_server_reported_durations_never_reach_a_record_unchecked(fake, make_cfg, run_session, duration):
+    """A server's own timing fields are its noise: a non-finite, negative, absurd or non-numeric
+    one is dropped, and the session goes on (records stay valid JSON, no NaN)."""
+    fake.duration = duration
+    result, _ = run_session(make_cfg("model=ollama", f"model.base_url={fake.url}", "track.laps=1"))
+    records = read_jsonl(result.run_dir / "interactions.jsonl")
+    assert records
+    for r in records:
+        validate_record(r)
+        assert r["interpreter"]["server_s"] == {}

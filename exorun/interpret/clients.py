@@ -14,6 +14,7 @@ directly or through a proxy.
 from __future__ import annotations
 
 import json
+import math
 import time
 from dataclasses import dataclass, field
 from typing import Any
@@ -170,9 +171,9 @@ class OllamaChat(_HttpChat):
         if not isinstance(content, str):
             raise ServerUnavailable(f"ollama reply has no message content: {_short(json.dumps(body))}")
         server = {
-            k.removesuffix("_duration") + "_s": body[k] / 1e9
+            k.removesuffix("_duration") + "_s": seconds
             for k in ("total_duration", "load_duration", "prompt_eval_duration", "eval_duration")
-            if isinstance(body.get(k), int | float)
+            if (seconds := _duration_s(body.get(k))) is not None
         }
         return ChatReply(content, wall, server, retries)
 
@@ -257,3 +258,15 @@ def _names(names: set[Any]) -> str:
 def _short(value: Any, limit: int = 200) -> str:
     text = str(value)
     return text if len(text) <= limit else text[:limit] + "…"
+
+
+def _duration_s(ns: Any) -> float | None:
+    """A server-reported duration (ns) in seconds, or None: a NaN, negative, absurd or
+    non-numeric value is the server's noise, never a value for the record."""
+    if isinstance(ns, bool) or not isinstance(ns, int | float):
+        return None
+    try:
+        seconds = float(ns) / 1e9
+    except OverflowError:
+        return None
+    return seconds if math.isfinite(seconds) and 0.0 <= seconds <= 86_400.0 else None
