@@ -246,3 +246,42 @@ def test_bad_values_are_one_paragraph_exit_2_and_nothing_written(cli, tmp_path, 
     assert "Traceback" not in proc.stderr and proc.stderr.count("\n") <= 2
     assert f"`{key}" in proc.stderr
     assert not (tmp_path / "outputs").exists() or not any((tmp_path / "outputs").rglob("*")), "a directory was left"
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    t_min=st.floats(min_value=-30.0, max_value=-5.0),
+    t_max=st.floats(min_value=5.0, max_value=30.0),
+    frac=st.floats(min_value=0.01, max_value=1.0),
+    side=st.sampled_from([1.0, -1.0]),
+)
+def test_no_frame_decodes_past_the_limit_for_any_range(t_min, t_max, frac, side):
+    """The firmware's truncating codec and float rounding could put a frame a hair past the
+    limit (7.0022 N·m for a 7 N·m limit); the driver encodes one step toward zero instead."""
+    ranges = MotorRanges(t_min=t_min, t_max=t_max)
+    limit = frac * min(10.0, -t_min, t_max)
+    bus = can.Bus(interface="virtual", channel=f"lim-{uuid.uuid4().hex}")
+    try:
+        pair = MotorPair(bus, [MotorSpec(1, "left", -1.0), MotorSpec(2, "right", 1.0)], ranges, torque_limit_nm=limit)
+        decoded = unpack_command(pair._pack_within_limit(side * limit), ranges).torque_nm
+    finally:
+        bus.shutdown()
+    assert abs(decoded) <= limit and abs(decoded - side * limit) <= 2 * (t_max - t_min) / 4095
+
+
+@pytest.mark.parametrize(
+    "motors",
+    [
+        [MotorSpec(1, "left", 2.0), MotorSpec(2, "right", 1.0)],  # a sign of 2 doubles the torque
+        [MotorSpec(1, "left", -1.0), MotorSpec(1, "right", 1.0)],  # one CAN id for both
+        [MotorSpec(1, "left", -1.0), MotorSpec(2, "left", 1.0)],  # two left motors
+        [MotorSpec(1, "left", -1.0)],
+    ],
+)
+def test_driver_refuses_a_bad_motor_list(motors):
+    bus = can.Bus(interface="virtual", channel=f"ml-{uuid.uuid4().hex}")
+    try:
+        with pytest.raises(DeviceFault, match="motor list"):
+            MotorPair(bus, motors, V20)
+    finally:
+        bus.shutdown()

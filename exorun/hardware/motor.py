@@ -36,6 +36,14 @@ TEMPERATURE_CUTOFF_RANGE_C = (40.0, 100.0)
 REPLY_TIMEOUT_RANGE_S = (1e-4, 0.1)
 
 
+def check_motor_list(motors: Sequence[MotorSpec]) -> None:
+    """Two motors, one per side, distinct CAN ids, signs ±1: a sign of 2 would double every torque."""
+    sides = sorted(m.side for m in motors)
+    ids = {m.motor_id for m in motors}
+    if sides != ["left", "right"] or len(ids) != 2 or any(m.sign not in (-1.0, 1.0) for m in motors):
+        raise DeviceFault(f"motor list {list(motors)} refused: one left and one right motor, distinct ids, sign ±1")
+
+
 class CommandOutOfEnvelope(DeviceFault):
     """A torque command the device refuses to send (non-finite or beyond the limit)."""
 
@@ -96,6 +104,7 @@ class MotorPair:
         torque_limit_nm: float = HARD_TORQUE_LIMIT_NM,
     ):
         check_device_limits(ranges, torque_limit_nm, max_temperature_c, reply_timeout_s)
+        check_motor_list(motors)
         self.bus = bus
         self.motors = tuple(motors)
         self.ranges = ranges
@@ -137,7 +146,7 @@ class MotorPair:
         frames = []
         for m in self.motors:
             tau = float(torques_nm.get(m.side, 0.0))
-            if not (math.isfinite(tau) and abs(tau) <= self.torque_limit_nm):
+            if not (math.isfinite(tau) and abs(m.sign * tau) <= self.torque_limit_nm):
                 raise CommandOutOfEnvelope(
                     f"refused torque command {tau!r} N·m for the {m.side} motor (limit ±{self.torque_limit_nm} N·m)"
                 )
@@ -152,9 +161,10 @@ class MotorPair:
         """The firmware's codec truncates toward the range minimum, so a negative command can
         decode one step (≈9 mN·m) beyond the limit; then encode one step toward zero instead."""
         data = pack_command(Command(torque_nm=torque_nm), self.ranges)
-        if unpack_command(data, self.ranges).torque_nm < -self.torque_limit_nm:
+        decoded = unpack_command(data, self.ranges).torque_nm
+        if abs(decoded) > self.torque_limit_nm:  # one step toward zero (float rounding can overshoot too)
             step_nm = (self.ranges.t_max - self.ranges.t_min) / 4095
-            data = pack_command(Command(torque_nm=torque_nm + step_nm), self.ranges)
+            data = pack_command(Command(torque_nm=torque_nm - math.copysign(step_nm, decoded)), self.ranges)
         return data
 
     def collect(self, timeout_s: float | None = None) -> dict[int, Reply]:
