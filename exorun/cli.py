@@ -25,8 +25,9 @@ from exorun.config import validate
 from exorun.errors import ConfigError, CorruptFileError, ExorunError
 from exorun.factory import build_components, session_spec
 from exorun.protocol.session import Session
-from exorun.tracking.jsonl import read_json
+from exorun.tracking.jsonl import read_json, read_jsonl
 from exorun.tracking.lock import LOCK_NAME, DirLock, LockHeld, is_locked
+from exorun.tracking.validate import check_progress, check_record
 from exorun.ui import SessionProgress
 
 # What Hydra (and our lock) put into a new run directory before exorun writes anything.
@@ -113,6 +114,9 @@ def run_session(cfg: DictConfig, run_dir: Path, launch_dir: Path, show_progress:
 
 
 def _finished_summary(run_dir: Path) -> dict:
+    """A finished run's summary; its records are still checked, so damage is reported, not hidden."""
+    read_jsonl(run_dir / "interactions.jsonl", check=check_record)
+    read_jsonl(run_dir / "progress.jsonl", check=check_progress)
     path = run_dir / "summary.json"
     try:
         summary = read_json(path)

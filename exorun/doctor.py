@@ -20,7 +20,10 @@ from __future__ import annotations
 
 import argparse
 import base64
+import contextlib
 import fcntl
+import functools
+import json
 import os
 import sys
 from collections.abc import Iterator
@@ -28,15 +31,20 @@ from contextlib import ExitStack, contextmanager
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
+from typing import Any
+
+import yaml
 
 from exorun.tracking.jsonl import (
     RENAMED_ON_FIX,
+    Check,
     JsonlWriter,
     inspect_json,
     quarantine_path,
     scan_jsonl,
 )
-from exorun.tracking.validate import JSON_CHECKS, JSONL_CHECKS
+from exorun.tracking.lock import describe_holder, holder_info
+from exorun.tracking.validate import JSON_CHECKS, JSONL_CHECKS, MAX_RATE_HZ, check_device_checkpoint
 
 LOCK_NAME = ".exorun.lock"
 SKIPPED_DIRS = {"mlruns", "mlartifacts", "audio", "figures", "__pycache__"}  # never hold exorun's own files
@@ -51,6 +59,8 @@ BY_HAND = {
     "(uri, experiment, run_name, tags, launch_dir, status); the records themselves are intact",
     "questionnaire.json": "not changed by --fix: the answers were also appended to the participant's "
     "questionnaires.jsonl",
+    "study.json": "not changed by --fix: move it aside and `exorun resume={dir}` falls back to the overrides "
+    "Hydra recorded in .hydra/overrides.yaml",
 }
 
 
@@ -90,10 +100,40 @@ def check_file(path: Path) -> list[Finding]:
         return [Finding(path, None, f"cannot be read ({exc.strerror})", "check its permissions", fixable=False)]
 
 
+def jsonl_check(path: Path) -> Check | None:
+    """The check for one JSONL file: device.jsonl's against its own run's device (config.yaml
+    beside it), so the doctor flags exactly the checkpoints that device refuses on a resume."""
+    if path.name != "device.jsonl":
+        return JSONL_CHECKS[path.name]
+    return functools.partial(check_device_checkpoint, **_device_limits(path.parent / "config.yaml"))
+
+
+# `hardware.*` keys a device checkpoint is checked against, with the ranges exorun.config accepts.
+DEVICE_LIMITS = {"rate_hz": (10.0, MAX_RATE_HZ), "scale_max_pct": (0.0, 30.0), "delay_max_s": (0.0, 0.3)}
+
+
+def _device_limits(config: Path) -> dict[str, float]:
+    """The run's own rate and envelope; a key that is missing, or a config.yaml that cannot be
+    read (its own problem, reported by the resume), leaves that check at the widest any run allows."""
+    try:
+        hardware: Any = yaml.safe_load(config.read_text(encoding="utf-8"))["hardware"]
+    except (OSError, UnicodeDecodeError, yaml.YAMLError, KeyError, TypeError):
+        return {}
+    if not isinstance(hardware, dict):
+        return {}
+    limits = {}
+    for key, (lo, hi) in DEVICE_LIMITS.items():
+        value = hardware.get(key)
+        # Outside the range (NaN included) the run's device could never have been built: keep the widest.
+        if isinstance(value, int | float) and not isinstance(value, bool) and lo < value <= hi:
+            limits[key] = float(value)
+    return limits
+
+
 def _check_jsonl(path: Path) -> list[Finding]:
     moved = f"--fix moves it to {quarantine_path(path).name}"
     out = []
-    for line in scan_jsonl(path, JSONL_CHECKS[path.name]):
+    for line in scan_jsonl(path, jsonl_check(path)):
         if line.torn:
             what = f"{TORN}, {len(line.raw)} bytes; exorun ignores it and drops it on its next write"
             out.append(Finding(path, line.number, what, moved, fixable=True, note=True))
@@ -138,13 +178,16 @@ def hold_locks(dirs: set[Path]) -> Iterator[None]:
     with ExitStack() as stack:
         for lock in sorted(locks):
             # Creating a missing lock in a directory being fixed keeps a session from starting there meanwhile.
-            fd = os.open(lock, os.O_RDONLY | (os.O_CREAT if lock.parent in dirs else 0), 0o644)
+            fd = os.open(lock, os.O_RDWR | (os.O_CREAT if lock.parent in dirs else 0), 0o600)
             stack.callback(os.close, fd)
             try:
                 fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
             except BlockingIOError:
                 raise Busy(lock) from None
             stack.callback(fcntl.flock, fd, fcntl.LOCK_UN)
+            # Say who holds it now, so a session refused meanwhile names the doctor, not a past holder.
+            os.ftruncate(fd, 0)
+            os.pwrite(fd, json.dumps(holder_info()).encode(), 0)
         yield
 
 
@@ -162,10 +205,13 @@ def fix_file(path: Path) -> list[str]:
 
 def _fix_jsonl(path: Path) -> list[str]:
     data = path.read_bytes()
-    bad = [line for line in scan_jsonl(path, JSONL_CHECKS[path.name]) if line.torn or line.problem is not None]
+    bad = [line for line in scan_jsonl(path, jsonl_check(path)) if line.torn or line.problem is not None]
     if not bad:
         return []
     now = datetime.now(UTC).isoformat(timespec="seconds")
+    # A fix interrupted after the quarantine was written (a full disk, a kill) is retried as it
+    # was: an entry already there for the same line and bytes is not written twice.
+    seen = {(e.get("line"), e.get("text"), e.get("text_base64")) for e in _quarantined(quarantine_path(path))}
     with JsonlWriter(quarantine_path(path)) as quarantine:  # durable before the original loses the lines
         for line in bad:
             entry: dict[str, object] = {
@@ -178,7 +224,8 @@ def _fix_jsonl(path: Path) -> list[str]:
                 entry["text"] = line.raw.decode("utf-8")
             except UnicodeDecodeError:
                 entry["text_base64"] = base64.b64encode(line.raw).decode("ascii")  # the exact bytes, not UTF-8
-            quarantine.append(entry)
+            if (entry["line"], entry.get("text"), entry.get("text_base64")) not in seen:
+                quarantine.append(entry)
     dropped = {line.number for line in bad}
     complete = data.split(b"\n")[:-1]  # the last piece is b"" or the torn line
     kept = b"".join(raw + b"\n" for number, raw in enumerate(complete, start=1) if number not in dropped)
@@ -191,6 +238,18 @@ def _fix_jsonl(path: Path) -> list[str]:
     _fsync_dir(path.parent)
     lines = ", ".join(str(n) for n in sorted(dropped))
     return [f"moved line{'s' if len(dropped) > 1 else ''} {lines} of {path.name} to {quarantine_path(path).name}"]
+
+
+def _quarantined(path: Path) -> list[dict]:
+    if not path.exists():
+        return []
+    out = []
+    for raw in path.read_bytes().splitlines():
+        try:
+            out.append(json.loads(raw))
+        except ValueError:
+            continue
+    return out
 
 
 def _free_name(path: Path) -> Path:
@@ -259,9 +318,24 @@ def main(argv: list[str] | None = None) -> int:
             done = [action for path in to_fix for action in fix_file(path)]
     except Busy as busy:
         lock: Path = busy.args[0]
+        try:
+            holder = describe_holder(lock.read_text(encoding="utf-8", errors="replace"))
+        except OSError:
+            holder = "holder unknown"
         print(
-            f"exorun-doctor: refusing to fix {lock.parent}: a running exorun session holds {lock}. Nothing was "
-            f"changed. Wait for the session to end (or stop it), then run `exorun-doctor {root} --fix` again.",
+            f"exorun-doctor: refusing to fix {lock.parent}: another exorun process holds {lock} ({holder}). "
+            f"Nothing was changed. Wait for it to end (or stop it), then run `exorun-doctor {root} --fix` again.",
+            file=sys.stderr,
+        )
+        return 2
+    except OSError as exc:  # a full disk or a read-only mount: the originals are untouched until the rename
+        for path in to_fix:
+            with contextlib.suppress(OSError):  # on a read-only mount even this is refused
+                path.with_name(f".{path.name}.doctor.tmp").unlink(missing_ok=True)
+        print(
+            f"exorun-doctor: could not fix {exc.filename or root}: {exc.strerror or exc}. No original file was "
+            f"changed (a line may already sit in its quarantine file; a retry does not copy it twice). Free space "
+            f"or make the directory writable, then run `exorun-doctor {root} --fix` again.",
             file=sys.stderr,
         )
         return 2

@@ -7,6 +7,7 @@ malformed and left out (one paragraph on stderr names each file; never a traceba
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
@@ -20,6 +21,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="exorun-report", description=__doc__)
     parser.add_argument("directory", type=Path, help="a multirun sweep directory or a study run directory")
     args = parser.parse_args(argv)
+    os.umask(0o077)  # a rebuilt summary or report holds participant data: 0600
     console = Console(highlight=False, width=None if Console().is_terminal else 140)
     # soft_wrap: an error stays one paragraph (one line in a log), whatever the terminal width
     err = Console(stderr=True, highlight=False, soft_wrap=True)

@@ -363,3 +363,34 @@ def test_tlx_check_knows_the_questionnaire_the_console_asks():
     from exorun.participants.console import NASA_TLX
 
     assert tuple(key for key, _ in NASA_TLX) == TLX_SCALES
+
+
+def test_fix_on_a_read_only_store_is_one_paragraph_and_a_retry_does_not_duplicate(store, tmp_path):
+    history = store / "p1" / "history.jsonl"
+    _edit_line(history, lambda raw: b"\xff\xfe not json")
+    quarantine = store / "p1" / "history.quarantine.jsonl"
+    # an earlier --fix that died after writing the quarantine entry, before the rewrite
+    assert doctor(tmp_path, store, "--fix").returncode == 0
+    entry = quarantine.read_bytes()
+    shutil.copy(history, tmp_path / "fixed.jsonl")
+    lines = history.read_bytes().split(b"\n")
+    lines.insert(BAD, b"\xff\xfe not json")
+    history.write_bytes(b"\n".join(lines))
+    assert doctor(tmp_path, store, "--fix").returncode == 0
+    assert quarantine.read_bytes() == entry  # the same line, the same bytes: quarantined once
+    assert history.read_bytes() == (tmp_path / "fixed.jsonl").read_bytes()
+    # a read-only store: one paragraph, exit 2, nothing changed
+    history.write_bytes(b"\n".join(lines))
+    before = history.read_bytes()
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    if subprocess.run(["mount", "--bind", "-o", "ro", str(store), str(ro)], capture_output=True).returncode != 0:
+        pytest.skip("cannot make a read-only bind mount here")
+    try:
+        subprocess.run(["mount", "-o", "remount,ro,bind", str(ro)], check=False)
+        proc = doctor(tmp_path, ro, "--fix")
+    finally:
+        subprocess.run(["umount", "-l", str(ro)], check=False)
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr, proc.stderr
+    assert "could not fix" in proc.stderr and "--fix` again" in proc.stderr
+    assert history.read_bytes() == before

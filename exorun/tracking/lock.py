@@ -51,7 +51,7 @@ class DirLock:
             fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
             fh.seek(0)
-            holder = _describe(fh.read())
+            holder = describe_holder(fh.read())
             fh.close()
             raise LockHeld(
                 f"the {self.what} {self.dir} is in use by another exorun process ({holder}). "
@@ -106,7 +106,8 @@ def is_locked(directory: str | Path) -> bool:
     return False
 
 
-def _describe(text: str) -> str:
+def describe_holder(text: str) -> str:
+    """Who holds a lock, from its file's text (what `holder_info` wrote)."""
     try:
         info = json.loads(text)
         return f"pid {info['pid']} on {info['host']}, started {info['started']}: {info.get('command', '?')}"

@@ -21,6 +21,7 @@ MANIFEST_STATUSES = ("RUNNING", "FINISHED", "FAILED", "KILLED")
 # A simulated device clock beyond a day is no lab session; its gait would take hours to replay.
 MAX_DEVICE_CLOCK_S = 86_400.0
 MAX_RATE_HZ = 5000.0  # the highest `hardware.rate_hz` exorun.config accepts: control ticks per simulated second
+MAX_TORQUE_NM = 10.0  # exorun.hardware.motor.HARD_TORQUE_LIMIT_NM: no CAN frame carries more
 
 # Files other than records allow keys beyond the documented ones, so a newer exorun's
 # extra fields never make an older reader refuse the file.
@@ -74,6 +75,9 @@ _CLOCK = {"type": "number", "minimum": 0, "maximum": MAX_DEVICE_CLOCK_S}
 # (scale_pct, delay_s) as the ramp stores them: the same envelope as the parameters.
 _RAMP_POINT = {"type": "array", "prefixItems": [_SCALE, _DELAY], "minItems": 2, "maxItems": 2}
 _MAX_TICKS = int(MAX_DEVICE_CLOCK_S * MAX_RATE_HZ)
+_COUNT = {"type": "integer", "minimum": 0, "maximum": _MAX_TICKS}
+# What `exorun.hardware.exo` refuses within its envelope: its clamp's rounding, no more.
+_ENVELOPE_SLACK = 1e-6
 
 # One line of device.jsonl. A resume writes these values into the device directly, so they
 # are held to the parameter envelope here, before anything reads them. hardware=sim stores
@@ -104,6 +108,18 @@ DEVICE_CHECKPOINT_SCHEMA: dict[str, Any] = {
                         ],
                         "minItems": 2,
                         "maxItems": 2,
+                    },
+                },
+                # The control loop's counters so far (hardware=mock; optional: older runs lack them),
+                # added into the resumed process's so the summary counts the whole run.
+                "stats": {
+                    "type": "object",
+                    "required": ["ticks", "missed_deadlines", "max_abs_torque_nm", "faults"],
+                    "properties": {
+                        "ticks": _COUNT,
+                        "missed_deadlines": _COUNT,
+                        "max_abs_torque_nm": {"type": "number", "minimum": 0, "maximum": MAX_TORQUE_NM},
+                        "faults": {"type": "array", "items": {"type": "string"}},
                     },
                 },
             },
@@ -197,12 +213,45 @@ def check_session(meta: dict[str, Any]) -> list[Problem]:
     return _schema_problems(_SESSION, meta)
 
 
-def check_device_checkpoint(line: dict[str, Any]) -> list[Problem]:
-    """A device checkpoint (`device.jsonl`): the schema, then what it cannot say about the numbers."""
+def check_study(meta: dict[str, Any]) -> list[Problem]:
+    """`study.json`: the overrides a study was started with (a resume runs exactly those)."""
+    overrides = meta.get("overrides")
+    if not isinstance(overrides, list) or not all(isinstance(o, str) for o in overrides):
+        return [Problem("overrides", f"{overrides!r} is not a list of override strings")]
+    return []
+
+
+def check_device_checkpoint(
+    line: dict[str, Any],
+    rate_hz: float = MAX_RATE_HZ,
+    scale_max_pct: float = _SCALE["maximum"],
+    delay_max_s: float = _DELAY["maximum"],
+) -> list[Problem]:
+    """A device checkpoint (`device.jsonl`): the schema, then what it cannot say about the numbers.
+
+    The defaults are the widest any run allows; exorun-doctor passes the run's own
+    `hardware.rate_hz`, `scale_max_pct` and `delay_max_s`, so it flags exactly the lines that
+    run's device refuses (`ExoDevice.restore`), which a session cannot resume from."""
     problems = _schema_problems(_DEVICE_CHECKPOINT, line)
-    if problems or "t_s" not in line["device"]:
+    if problems:
         return problems
     device = line["device"]
+    stats = device.get("stats")
+    if stats is not None:
+        for key in ("ticks", "missed_deadlines"):
+            if not isinstance(stats[key], int):  # JSON Schema counts 2.0 as an integer; a count is not
+                problems.append(Problem(f"device/stats/{key}", f"{stats[key]!r} is not a whole number"))
+        if not problems and stats["missed_deadlines"] > stats["ticks"]:
+            problems.append(Problem("device/stats/missed_deadlines", f"is more than the {stats['ticks']} ticks"))
+    points = {"device/params": (device["params"]["scale_pct"], device["params"]["delay_s"])}
+    if "ramp" in device:
+        points |= {f"device/ramp/{k}": tuple(device["ramp"][k]) for k in ("start", "target")}
+    for at, (scale, delay) in points.items():
+        for key, value, most in (("scale_pct", scale, scale_max_pct), ("delay_s", delay, delay_max_s)):
+            if value > most + _ENVELOPE_SLACK:
+                problems.append(Problem(at, f"{key} {value} is beyond the run's limit {most}"))
+    if problems or "t_s" not in device:
+        return problems
     t_s = device["t_s"]
     if device["ramp"]["t0_s"] > t_s:
         problems.append(Problem("device/ramp/t0_s", f"{device['ramp']['t0_s']} is after the clock t_s = {t_s}"))
@@ -211,11 +260,19 @@ def check_device_checkpoint(line: dict[str, Any]) -> list[Problem]:
             problems.append(Problem(f"device/walked/{i}/1", f"{ticks!r} is not a whole number of ticks"))
     if problems:
         return problems
-    # Each walked tick advanced the clock by 1 / rate_hz: more ticks than the clock allows at the
-    # fastest rate is a gait the device never walked (and replaying it could take hours).
+    # Each walked tick advanced the clock by 1 / rate_hz: more ticks than the clock allows at that
+    # rate is a gait the device never walked (and replaying it could take hours). The same
+    # expression as the device's, so the two agree to the last tick.
     walked = sum(ticks for _, ticks in device["walked"])
-    if walked > t_s * MAX_RATE_HZ + len(device["walked"]):
-        problems.append(Problem("device/walked", f"{walked} ticks walked is more than t_s = {t_s} s allows"))
+    allowed = t_s * rate_hz + len(device["walked"])
+    if walked > allowed:
+        problems.append(
+            Problem("device/walked", f"{walked} ticks walked is more than t_s = {t_s} s allows at {rate_hz:g} Hz")
+        )
+    if stats is not None and stats["ticks"] > allowed:
+        problems.append(
+            Problem("device/stats/ticks", f"{stats['ticks']} ticks is more than t_s = {t_s} s allows at {rate_hz:g} Hz")
+        )
     return problems
 
 
@@ -260,6 +317,7 @@ JSONL_CHECKS: dict[str, Check | None] = {
 JSON_CHECKS: dict[str, Check | None] = {
     "calibration.json": check_calibration,
     "session.json": check_session,
+    "study.json": check_study,
     "summary.json": None,
     "mlflow.json": check_manifest,
     "questionnaire.json": check_questionnaire,
