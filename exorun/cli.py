@@ -91,8 +91,13 @@ def run_session(cfg: DictConfig, run_dir: Path, launch_dir: Path, show_progress:
     """The session's summary and a line saying where it is tracked (None without tracking)."""
     try:
         validate(cfg)
-    except OmegaConfBaseException as exc:  # e.g. a resumed config.yaml with `user: 1` or a broken ${...}
-        raise ConfigError(f"the config cannot be read: {type(exc).__name__}: {str(exc).splitlines()[0]}") from None
+    except (OmegaConfBaseException, TypeError, AttributeError, KeyError) as exc:
+        # a section replaced by a scalar or null (`user.preferences=5`, `debug=null`), a broken ${...}
+        first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise ConfigError(
+            f"the config has a section of the wrong shape ({type(exc).__name__}: {first}); "
+            "check the overrides that replace a whole section (`key=null`, `key=5`) with `exorun --cfg job`."
+        ) from None
     if cfg.resume and (run_dir / "summary.json").exists():  # finished: touch nothing, not even the CAN log
         return _finished_summary(run_dir), None
     parts = build_components(cfg, run_dir, launch_dir)
@@ -150,6 +155,21 @@ def main() -> None:
 
 NO_VALUE = ("", "null", "None", "''", '""', "~")
 PATH_KEYS = ("hydra.run.dir", "hydra.sweep.dir")
+# Config groups a session cannot do without (`protocol` may be null: one session).
+REQUIRED_GROUPS = (
+    "user",
+    "participant",
+    "track",
+    "framework",
+    "bandit",
+    "model",
+    "camera",
+    "asr",
+    "hardware",
+    "motor",
+    "store",
+    "tracking",
+)
 # Hydra keys whose change would let runs share or escape a directory.
 OWNED_HYDRA_KEYS = ("hydra.run", "hydra.sweep", "hydra.sweep.subdir", "hydra.output_subdir", "hydra.job.chdir")
 # Set by main() when the command line names an output directory that does not exist yet:
@@ -174,6 +194,12 @@ def check_output_overrides(argv: list[str], cwd: Path) -> None:
     that no other process is writing."""
     global _created_root
     args = _overrides(argv)
+    for group in REQUIRED_GROUPS:
+        if group in args and args[group] in NO_VALUE:
+            raise ConfigError(
+                f"`{group}` cannot be empty: choose one of its options (`exorun --help` lists them), "
+                f"e.g. {group}={_default_choice(group)}."
+            )
     resume = args.get("resume", "")
     resume = "" if resume in NO_VALUE else resume
     for key, value in args.items():
@@ -204,6 +230,12 @@ def check_output_overrides(argv: list[str], cwd: Path) -> None:
             check_fresh_run_dir(path, strict=True, sweep=key == "hydra.sweep.dir")
             if not path.exists():
                 _created_root = _first_missing(path)
+
+
+def _default_choice(group: str) -> str:
+    defaults = {"user": "p1", "participant": "simulated", "track": "five_task", "framework": "f3", "bandit": "linucb"}
+    more = {"model": "rules", "camera": "sim", "asr": "text", "hardware": "sim", "motor": "ak80_9_v2_0"}
+    return {**defaults, **more, "store": "run", "tracking": "mlflow"}[group]
 
 
 def _under(cwd: Path, value: str) -> Path:
@@ -310,7 +342,8 @@ def run_job(cfg: DictConfig) -> dict | None:
             check_fresh_run_dir(run_dir)
         if cfg.get("study") is not None:
             return _run_study(cfg, run_dir, launch_dir, list(hc.overrides.task), multirun)
-        summary, tracking_line = run_session(cfg, run_dir, launch_dir, bool(cfg.ui.progress) and not multirun)
+        progress = OmegaConf.select(cfg, "ui.progress") is True and not multirun  # validated in run_session
+        summary, tracking_line = run_session(cfg, run_dir, launch_dir, progress)
     except LockHeld as exc:  # another process owns the run directory (touch nothing) or the participant
         err_console.print(f"[bold red]exorun: {type(exc).__name__}:[/] {exc}")
         if lock.held and not resume:

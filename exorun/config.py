@@ -126,8 +126,14 @@ def validate(cfg: DictConfig) -> None:
     """Raise ConfigError on the first invalid value."""
     for key in non_finite_keys(cfg):  # NaN/±inf are bad input everywhere, checked or not below
         raise ConfigError(f"`{key}` is not a finite number: NaN and ±inf are never valid; pass a number.")
+    for section in ("session", "ui", "debug", "bandit", "framework", "track", "hardware", "user", "store"):
+        if not OmegaConf.is_dict(OmegaConf.select(cfg, section)):
+            raise ConfigError(f"`{section}` must be a section of keys, got {OmegaConf.select(cfg, section)!r}.")
     for key, allowed in KINDS.items():
         _choice(cfg, key, allowed)
+    name = _get(cfg, "framework.name")
+    if not isinstance(name, str) or not re.fullmatch(r"[A-Za-z0-9_-]{1,32}", name):
+        raise ConfigError(f"`framework.name` = {name!r}: use 1–32 letters, digits, - or _ (it names runs and records).")
     _int(cfg, "seed", 0)
     # bandit
     _int(cfg, "bandit.scale_arms", 2, 301)
@@ -327,6 +333,9 @@ def _validate_human(cfg: DictConfig) -> None:
 def _validate_simulated_user(cfg: DictConfig, track_tasks: list[str]) -> None:
     _choice(cfg, "user.kind", ("simulated",))
     _int(cfg, "user.patience_iterations", 1, 100)
+    for section in ("user.preferences", "user.body", "user.body.task_lean_deg", "user.perception", "user.speech"):
+        if not OmegaConf.is_dict(OmegaConf.select(cfg, section)):
+            raise ConfigError(f"`{section}` must be a section of keys, got {OmegaConf.select(cfg, section)!r}.")
     prefs: Mapping[str, Any] = _get(cfg, "user.preferences")
     for task in track_tasks:
         if task not in prefs:

@@ -43,3 +43,23 @@ def test_missing_preference_for_a_track_task(make_cfg):
     cfg = make_cfg("~user.preferences.ramp_ascent")
     with pytest.raises(ConfigError, match="ramp_ascent"):
         validate(cfg)
+
+
+@pytest.mark.parametrize(
+    "override",
+    [
+        "user.preferences=null",
+        "user.preferences=5",
+        "user.body.task_lean_deg=5",
+        "debug=null",
+        "ui=null",
+        "framework.name=null",
+        "track=null",
+        "model=",
+        "tracking=None",
+    ],
+)
+def test_a_section_replaced_by_a_scalar_or_null_is_one_paragraph(cli, tmp_path, override):
+    proc = cli("tracking=none", override, check=False)
+    assert proc.returncode == 2 and "ConfigError" in proc.stderr, proc.stderr
+    assert "Traceback" not in proc.stderr + proc.stdout and not (tmp_path / "outputs").exists()
