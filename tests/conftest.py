@@ -71,6 +71,7 @@ SLOW_MODULES = {
     "test_os_errors",
     "test_resume_checks",
     "test_resume_device",
+    "test_resume_integrity",
     "test_speech",
     "test_study_integrity",
     "test_sweeps",

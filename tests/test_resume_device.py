@@ -52,6 +52,14 @@ def _exorun_concurrently(cwd: Path, *runs: tuple[str, ...]) -> list[subprocess.C
     return done
 
 
+def _replayable(path: Path) -> list[dict[str, Any]]:
+    """device.jsonl without the loop's missed deadlines: they count wall-clock compute time, which no run repeats."""
+    lines = read_jsonl(path)
+    for line in lines:
+        line["device"].get("stats", {}).pop("missed_deadlines", None)
+    return lines
+
+
 def _assert_same_run(run: Path, ref: Path) -> None:
     """Everything a session decides from, and everything it wrote, equals the reference's."""
     records = read_jsonl(run / "interactions.jsonl")
@@ -59,7 +67,7 @@ def _assert_same_run(run: Path, ref: Path) -> None:
     assert not any("context" in r for r in records)  # a simulated participant's context is never re-captured
     assert _stable(read_jsonl(run / "episodes.jsonl")) == _stable(read_jsonl(ref / "episodes.jsonl"))
     # Clock, ramp and gait at every step: the resumed run walked at the same simulated times.
-    assert read_jsonl(run / "device.jsonl") == read_jsonl(ref / "device.jsonl")
+    assert _replayable(run / "device.jsonl") == _replayable(ref / "device.jsonl")
     summary, ref_summary = (json.loads((d / "summary.json").read_text()) for d in (run, ref))
     assert summary["laps"] == ref_summary["laps"]
 

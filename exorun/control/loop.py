@@ -33,8 +33,28 @@ class LoopStats:
     jitter_s: deque[float] = field(default_factory=lambda: deque(maxlen=100_000))
     max_torque_nm: float = 0.0  # the largest |torque| the CAN frames carried (decoded from their bytes)
     faults: list[str] = field(default_factory=list)
+    # The counters above include earlier processes of the run (a resume merged a checkpoint's);
+    # the compute and jitter percentiles never do: they are this process's own.
+    includes_earlier_processes: bool = False
 
-    def summary(self) -> dict[str, float | int | list[str]]:
+    def counters(self) -> dict[str, int | float | list[str]]:
+        """What a checkpoint carries so a resumed process continues the counts (`merge`)."""
+        return {
+            "ticks": self.ticks,
+            "missed_deadlines": self.missed,
+            "max_abs_torque_nm": self.max_torque_nm,
+            "faults": list(self.faults),
+        }
+
+    def merge(self, ticks: int, missed: int, max_torque_nm: float, faults: list[str]) -> None:
+        """Add an earlier process's counters (`counters()`, checked by the caller) to this one's."""
+        self.ticks += ticks
+        self.missed += missed
+        self.max_torque_nm = max(self.max_torque_nm, max_torque_nm)
+        self.faults[:0] = faults  # the earlier process's faults came first
+        self.includes_earlier_processes = True
+
+    def summary(self) -> dict[str, float | int | bool | list[str]]:
         c = np.asarray(self.compute_s) if self.compute_s else np.zeros(1)
         j = np.asarray(self.jitter_s) if self.jitter_s else np.zeros(1)
         return {
@@ -47,6 +67,7 @@ class LoopStats:
             "jitter_p99_us": float(np.percentile(np.abs(j), 99) * 1e6),
             "max_abs_torque_nm": self.max_torque_nm,
             "faults": list(self.faults),
+            "includes_earlier_processes": self.includes_earlier_processes,
         }
 
 

@@ -85,7 +85,7 @@ def build_exo(cfg: DictConfig, world: SimWorld | None, run_dir: Path) -> ExoDevi
         bus = can.Bus(interface=str(h.can.interface), channel=channel, bitrate=int(h.can.bitrate))
     log = None
     if h.can.log:
-        log = can.Logger(str(run_dir / str(h.can.log)))
+        log = can.Logger(str(_unused_log_path(run_dir / str(h.can.log))))
     motors = MotorPair(
         bus,
         specs,
@@ -108,6 +108,16 @@ def build_exo(cfg: DictConfig, world: SimWorld | None, run_dir: Path) -> ExoDevi
         extra_buses=extra,
         kind=str(h.kind),
     )
+
+
+def _unused_log_path(path: Path) -> Path:
+    """`path`, or the first free `<stem>.resume-N<suffix>` beside it: the logger truncates what it
+    opens, and a resumed run's CAN log must keep the traffic sent before the kill."""
+    candidate, n = path, 0
+    while candidate.exists() or candidate.is_symlink():  # a dangling link too: never write through it
+        n += 1
+        candidate = path.with_name(f"{path.stem}.resume-{n}{path.suffix}")
+    return candidate
 
 
 def _lab_imu(h: DictConfig) -> Any:

@@ -19,7 +19,7 @@ import numpy as np
 from exorun.control.loop import AssistController, ControlLoop
 from exorun.errors import DeviceFault
 from exorun.hardware.imu import ImuReader
-from exorun.hardware.motor import MotorPair
+from exorun.hardware.motor import HARD_TORQUE_LIMIT_NM, MotorPair
 from exorun.hardware.sim import clamp_params
 from exorun.hardware.sim_motor import MotorBank, SimulatedAK80
 from exorun.interpret.schema import TASKS
@@ -137,7 +137,9 @@ class ExoDevice:
     # -- resume ---------------------------------------------------------------------------
     def checkpoint(self) -> dict[str, Any] | None:
         """What decides the rest of a simulated session: the clock, the parameter ramp and the
-        gait walked so far. None in real time: a real clock and wearer cannot be rewound."""
+        gait walked so far; and the loop's counters, so a resumed run's summary counts the ticks
+        and torque of the process before the kill too. None in real time: a real clock and
+        wearer cannot be rewound."""
         if not self.sim_motors or self.realtime:
             return None
         ramp = self.controller.ramp
@@ -146,6 +148,7 @@ class ExoDevice:
             "params": self.params.to_dict(),
             "ramp": {"start": ramp.start.tolist(), "target": ramp.target.tolist(), "t0_s": ramp.t0},
             "walked": [list(run) for run in self.walked],
+            "stats": self.loop.stats.counters(),
         }
 
     def restore(self, saved: dict[str, Any]) -> None:
@@ -166,6 +169,8 @@ class ExoDevice:
             start, target = (self._in_envelope(Params(*map(float, ramp_saved[k]))) for k in ("start", "target"))
             t0_s = _clock(ramp_saved["t0_s"])
             walked = [(str(task), int(ticks)) for task, ticks in saved["walked"]]
+            # Optional: checkpoints written before the counters were carried have none.
+            counters = _counters(saved["stats"]) if "stats" in saved else None
         except (KeyError, TypeError, ValueError) as exc:
             raise DeviceFault(
                 f"refusing a malformed device checkpoint ({type(exc).__name__}: {exc}); torque stays at zero"
@@ -179,6 +184,12 @@ class ExoDevice:
         if any(ticks < 0 or task not in TASKS for task, ticks in walked):
             raise DeviceFault(
                 f"refusing a device checkpoint with a gait no wearer walks ({walked}); torque stays at zero"
+            )
+        # The same bound as the gait's: the loop cannot have ticked more often than its clock allows.
+        if counters is not None and counters[0] > t_s * self.rate_hz + len(walked):
+            raise DeviceFault(
+                f"refusing a device checkpoint whose loop counted {counters[0]} ticks, more than its clock "
+                f"(t_s = {t_s}) allows; torque stays at zero"
             )
         world = self.imu.world  # the mock's IMU reads the simulated wearer (GaitImuReader)
         for task, ticks in walked:
@@ -194,6 +205,8 @@ class ExoDevice:
         ramp.t0 = t0_s
         # The watchdogs measure silence from the last sample and reply: both are "now".
         self.loop.last_imu_s = self.loop.last_reply_s = self.now_s
+        if counters is not None:  # last: a refused checkpoint leaves the counters as they were
+            self.loop.stats.merge(*counters)
 
     def _in_envelope(self, params: Params) -> Params:
         """`params` when `clamp_params` leaves it as it is (to its 1e-6 rounding), else DeviceFault."""
@@ -247,6 +260,23 @@ def _clock(value: Any) -> float:
     if not (math.isfinite(t) and t >= 0.0):
         raise ValueError(f"simulated time {value!r} is not a finite number ≥ 0")
     return t
+
+
+def _counters(value: Any) -> tuple[int, int, float, list[str]]:
+    """A checkpoint's loop counters (`LoopStats.counters`): whole counts ≥ 0, no more missed
+    deadlines than ticks, a torque within the hard limit, the faults as text."""
+    ticks, missed = (value[k] for k in ("ticks", "missed_deadlines"))
+    if any(isinstance(n, bool) or not isinstance(n, int) or n < 0 for n in (ticks, missed)):
+        raise ValueError(f"tick counts {ticks!r}, {missed!r} are not whole numbers ≥ 0")
+    if missed > ticks:
+        raise ValueError(f"{missed} missed deadlines is more than the {ticks} ticks")
+    torque = float(value["max_abs_torque_nm"])
+    if not (math.isfinite(torque) and 0.0 <= torque <= HARD_TORQUE_LIMIT_NM):
+        raise ValueError(f"max_abs_torque_nm {value['max_abs_torque_nm']!r} is not within 0–{HARD_TORQUE_LIMIT_NM}")
+    faults = value["faults"]
+    if not isinstance(faults, list) or not all(isinstance(f, str) for f in faults):
+        raise TypeError(f"faults {faults!r} is not a list of texts")
+    return ticks, missed, torque, list(faults)
 
 
 def virtual_channel(prefix: str = "exorun") -> str:

@@ -24,7 +24,7 @@ from typing import Any
 import yaml
 
 from exorun.analysis.metrics import SATISFIED, per_lap_metrics
-from exorun.errors import CorruptFileError
+from exorun.errors import CorruptFileError, DeviceFault
 from exorun.frameworks.base import Decision, Policy, likert_reward
 from exorun.hardware.base import Device
 from exorun.interpret.base import Interpreter, InterpreterInput
@@ -143,7 +143,7 @@ class Session:
         self._episode_done_at: tuple[int, int] | None = None
         self._last_info: dict[str, Any] = {}
         # What a resumed simulated session continues from, checked when read (see `_setup`).
-        self._saved_device: dict[str, dict[str, Any]] = {}
+        self._saved_device: dict[str, tuple[int, dict[str, Any]]] = {}  # at → (line number, state)
         self._saved_episodes: list[tuple[int, dict[str, Any]]] = []  # (line number, entry)
         self._saved_context: SavedContext | None = None
         meta_path = self.run_dir / "session.json"
@@ -201,8 +201,8 @@ class Session:
         if self.resumed:
             self.records = read_jsonl(self.run_dir / "interactions.jsonl", check=check_record)
             if self._replayable:  # all the run's own files are checked before any is used
-                device = read_jsonl(self.run_dir / "device.jsonl", check=check_device_checkpoint)
-                self._saved_device = {line["at"]: line["device"] for line in device}
+                device = _read_numbered(self.run_dir / "device.jsonl", check_device_checkpoint)
+                self._saved_device = {line["at"]: (number, line["device"]) for number, line in device}
                 self._saved_episodes = _read_numbered(self.run_dir / "episodes.jsonl", check_episode)
             store.reconcile(self.records)  # a kill between the two appends loses nothing
         history = store.history()
@@ -537,8 +537,20 @@ class Session:
     def _restore_device(self) -> None:
         """A simulated session's device continues from where the killed run had left it (clock,
         ramp, gait), so everything after happens at the same simulated times."""
-        if self._replayable and self._resume_at in self._saved_device:
-            self.parts.device.restore(self._saved_device[self._resume_at])
+        if not (self._replayable and self._resume_at in self._saved_device):
+            return
+        number, saved = self._saved_device[self._resume_at]
+        try:
+            self.parts.device.restore(saved)
+        except (DeviceFault, ValueError) as exc:
+            # Valid on its own, refused by this run's device (e.g. more ticks than its own rate allows):
+            # resuming again would fail again, so name the line the doctor quarantines.
+            what = f"is a checkpoint the device refuses ({exc})"
+            err = corrupt_file_error(self.run_dir / "device.jsonl", number, what)
+            raise CorruptFileError(
+                f"{err} Without that line the resume continues with the device at rest, no longer exactly like "
+                "an uninterrupted run."
+            ) from None
 
     def _episode_end(self, likert: int) -> str | None:
         c, policy = self.cursor, self.parts.policy

@@ -7,11 +7,14 @@ MLflow child run of the study's parent run, and writes summary.json, report.md a
 
 `exorun resume=<study dir>` continues a study: it reads the overrides the study was started
 with back from study.json, skips every session that has a summary.json, resumes an
-interrupted one from its own config.yaml, and scores each record in oracle.jsonl once.
+interrupted one from its own config.yaml, and scores each record in oracle.jsonl once. It
+refuses a study config.yaml edited since the start (study.json holds its hash) and session
+directories the plan has no place for.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import re
@@ -38,8 +41,9 @@ from exorun.errors import ConfigError, CorruptFileError, RecordError
 from exorun.factory import build_components, build_participant, build_tracker, build_world, session_spec
 from exorun.participants.population import draw_user
 from exorun.protocol.session import Session
-from exorun.tracking.jsonl import JsonlWriter, Problem, corrupt_file_error, inspect_json, read_json, read_jsonl
-from exorun.tracking.validate import check_oracle, check_record
+from exorun.tracking.jsonl import JsonlWriter, corrupt_file_error, inspect_json, read_json, read_jsonl
+from exorun.tracking.lock import DirLock
+from exorun.tracking.validate import check_oracle, check_record, check_study
 from exorun.types import Params, keyed_rng
 from exorun.ui import progress_bar
 
@@ -204,6 +208,7 @@ def run_study(
         finished = _finished_summary(study_dir)
         if finished is not None:  # nothing left to do: change nothing, report it again
             return finished
+        check_study_config(study_dir)
         overrides = [o for o in stored_overrides(study_dir) if _key(o) not in NOT_RESUMED]
     else:
         if (study_dir / STUDY_FILE).exists():
@@ -216,6 +221,7 @@ def run_study(
     # Compose and validate every session before any runs: a bad value fails the whole study up front.
     configs = [session_config(base, p, cfg, study_dir) for p in plan]
     if resuming:  # a session that started runs on from the config it started with
+        _check_no_strays(study_dir, plan)
         configs = [
             load_session_config(_session_dir(study_dir, p), p) if _started(_session_dir(study_dir, p)) else c
             for p, c in zip(plan, configs, strict=True)
@@ -223,7 +229,10 @@ def run_study(
     else:
         study_dir.mkdir(parents=True, exist_ok=True)
         OmegaConf.save(cfg, study_dir / "config.yaml", resolve=True)
-        _write_atomic(study_dir / STUDY_FILE, {"overrides": overrides, "sessions": len(plan), "created": _now()})
+        # A resume runs under config.yaml: its hash lets the resume refuse one edited since (check_study_config).
+        digest = _sha256(study_dir / "config.yaml")
+        meta = {"overrides": overrides, "sessions": len(plan), "created": _now(), "config_sha256": digest}
+        _write_atomic(study_dir / STUDY_FILE, meta)
     scored = {o["record_id"] for o in read_jsonl(study_dir / "oracle.jsonl", check=check_oracle)}
     parent = _parent_tracker(cfg, study_dir, launch_dir)
     parent.start(f"study-{study.name}", resumed=resuming)
@@ -240,11 +249,13 @@ def run_study(
                 if done:  # finished before a kill: its records are final, it is not run again
                     session_records = read_jsonl(run_dir / "interactions.jsonl", check=check_record)
                 else:
-                    if not _started(run_dir):
-                        run_dir.mkdir(parents=True, exist_ok=True)
-                        OmegaConf.save(scfg, run_dir / "config.yaml", resolve=True)
-                    parts = build_components(scfg, run_dir, launch_dir, parent_tracker=parent)
-                    session_records = Session(session_spec(scfg), parts, run_dir).run().records
+                    # The session directory's own lock, the one `exorun resume=<session dir>` takes first:
+                    # such a resume meanwhile is refused before it builds a device (and opens the CAN log).
+                    with DirLock(run_dir, "run directory"):
+                        if not _started(run_dir):
+                            OmegaConf.save(scfg, run_dir / "config.yaml", resolve=True)
+                        parts = build_components(scfg, run_dir, launch_dir, parent_tracker=parent)
+                        session_records = Session(session_spec(scfg), parts, run_dir).run().records
                 records += session_records
                 # A kill between a session's end and its oracle lines leaves some unscored: score those once.
                 _write_oracle(oracle, scfg, [r for r in session_records if r["record_id"] not in scored])
@@ -433,7 +444,7 @@ def stored_overrides(study_dir: Path) -> list[str]:
     line for a study started before study.json existed."""
     path = study_dir / STUDY_FILE
     if path.exists():
-        return list(read_json(path, check=check_study_file)["overrides"])
+        return list(read_json(path, check=check_study)["overrides"])
     hydra_file = study_dir / ".hydra" / "overrides.yaml"
     if not hydra_file.is_file():
         raise ConfigError(
@@ -449,11 +460,42 @@ def stored_overrides(study_dir: Path) -> list[str]:
     return value
 
 
-def check_study_file(meta: dict[str, Any]) -> list[Problem]:
-    overrides = meta.get("overrides")
-    if not isinstance(overrides, list) or not all(isinstance(o, str) for o in overrides):
-        return [Problem("overrides", f"{overrides!r} is not a list of override strings")]
-    return []
+def check_study_config(study_dir: Path) -> None:
+    """A resume runs under the study's config.yaml, so it must be the one the study began with:
+    an edited one plans other sessions (another order, seed or cohort) beside the ones already run."""
+    path = study_dir / STUDY_FILE
+    original = read_json(path, check=check_study).get("config_sha256") if path.exists() else None
+    config = study_dir / "config.yaml"
+    if original is None or _sha256(config) == original:  # None: a study from before the hash
+        return
+    hydra_copy = study_dir / ".hydra" / "config.yaml"
+    if _sha256(hydra_copy) == original:
+        restore = f"Restore it with `cp {hydra_copy} {config}` (Hydra's copy, identical to the original)"
+    else:  # Hydra keeps its copy unresolved: where the config has interpolations it is no backup
+        restore = "Restore the config.yaml the study began with"
+    what = "it is missing" if not config.exists() else "its content differs"
+    raise CorruptFileError(
+        f"{config} no longer matches the study it belongs to ({what}; {path.name} holds the SHA-256 of the "
+        f"config the study began with, {original[:12]}…). "
+        f"exorun stopped before running anything, so no session ran under the changed config. {restore}, then "
+        "resume again; to run a changed study, start it in a new directory."
+    )
+
+
+def _check_no_strays(study_dir: Path, plan: Sequence[PlannedSession]) -> None:
+    """Every session directory is one the plan runs: others were started under another plan."""
+    sessions = study_dir / "sessions"
+    if not sessions.is_dir():
+        return
+    planned = {_session_dir(study_dir, p).name for p in plan}
+    strays = sorted(d.name for d in sessions.iterdir() if d.is_dir() and d.name not in planned)
+    if strays:
+        listed = ", ".join(strays[:3]) + (f" and {len(strays) - 3} more" if len(strays) > 3 else "")
+        raise RecordError(
+            f"{sessions} holds session directories the study's plan has no place for ({listed}): they were started "
+            f"under another plan (an edited config.yaml or study.json?). exorun stopped before running anything. "
+            f"Restore the study's original config.yaml, or move those directories out of {sessions}, then resume again."
+        )
 
 
 def _finished_summary(study_dir: Path) -> dict[str, Any] | None:
@@ -492,6 +534,10 @@ def _write_atomic(path: Path, data: dict[str, Any] | str) -> None:
     tmp = path.with_suffix(".tmp")
     tmp.write_text(data if isinstance(data, str) else json.dumps(data, indent=2))
     os.replace(tmp, path)
+
+
+def _sha256(path: Path) -> str | None:
+    return hashlib.sha256(path.read_bytes()).hexdigest() if path.is_file() else None
 
 
 def _now() -> str:

@@ -7,6 +7,7 @@ stay cheap. The ranges are the documented ones (docs/records.md).
 
 from __future__ import annotations
 
+import re
 from typing import Any
 
 import jsonschema
@@ -22,6 +23,7 @@ MANIFEST_STATUSES = ("RUNNING", "FINISHED", "FAILED", "KILLED")
 MAX_DEVICE_CLOCK_S = 86_400.0
 MAX_RATE_HZ = 5000.0  # the highest `hardware.rate_hz` exorun.config accepts: control ticks per simulated second
 MAX_TORQUE_NM = 10.0  # exorun.hardware.motor.HARD_TORQUE_LIMIT_NM: no CAN frame carries more
+SHA256_HEX = re.compile(r"[0-9a-f]{64}")
 
 # Files other than records allow keys beyond the documented ones, so a newer exorun's
 # extra fields never make an older reader refuse the file.
@@ -218,6 +220,10 @@ def check_study(meta: dict[str, Any]) -> list[Problem]:
     overrides = meta.get("overrides")
     if not isinstance(overrides, list) or not all(isinstance(o, str) for o in overrides):
         return [Problem("overrides", f"{overrides!r} is not a list of override strings")]
+    # SHA-256 of the study's config.yaml when it began (absent: a study from before the hash).
+    digest = meta.get("config_sha256")
+    if digest is not None and not (isinstance(digest, str) and SHA256_HEX.fullmatch(digest)):
+        return [Problem("config_sha256", f"{digest!r} is not 64 hex digits")]
     return []
 
 
