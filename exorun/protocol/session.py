@@ -33,7 +33,7 @@ from exorun.perception.audio import write_wav
 from exorun.perception.camera import FrameSource, load_image
 from exorun.perception.pitch import calibrate_baseline_deg, mean_pitch_deg
 from exorun.protocol.states import TERMINAL, Event, State, check_transition, make_event
-from exorun.tracking.jsonl import Check, JsonlWriter, corrupt_file_error, read_json, read_jsonl, scan_jsonl
+from exorun.tracking.jsonl import Check, JsonlWriter, corrupt_file_error, iter_numbered, read_json, read_jsonl
 from exorun.tracking.records import Interaction, record_id
 from exorun.tracking.store import ParticipantStore
 from exorun.tracking.validate import (
@@ -686,15 +686,7 @@ def _now() -> str:
 def _read_numbered(path: Path, check: Check) -> list[tuple[int, dict[str, Any]]]:
     """`read_jsonl` that keeps each entry's line number, for a message about a valid line that
     names something missing."""
-    entries = []
-    for line in scan_jsonl(path, check):
-        if line.torn:
-            break
-        if line.problem is not None:
-            raise corrupt_file_error(path, line.number, line.problem)
-        assert line.record is not None
-        entries.append((line.number, line.record))
-    return entries
+    return list(iter_numbered(path, check))
 
 
 def _sha256(path: Path) -> str | None:

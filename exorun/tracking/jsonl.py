@@ -120,6 +120,12 @@ def read_jsonl(path: str | Path, check: Check | None = None) -> list[dict[str, A
 
 
 def iter_jsonl(path: str | Path, check: Check | None = None) -> Iterator[dict[str, Any]]:
+    for _number, record in iter_numbered(path, check):
+        yield record
+
+
+def iter_numbered(path: str | Path, check: Check | None = None) -> Iterator[tuple[int, dict[str, Any]]]:
+    """(1-based line number, record) of every complete record, checked like `read_jsonl`."""
     path = Path(path)
     for line in scan_jsonl(path, check):
         if line.torn:
@@ -127,7 +133,7 @@ def iter_jsonl(path: str | Path, check: Check | None = None) -> Iterator[dict[st
         if line.problem is not None:
             raise corrupt_file_error(path, line.number, line.problem)
         assert line.record is not None
-        yield line.record
+        yield line.number, line.record
 
 
 def scan_jsonl(path: str | Path, check: Check | None = None) -> Iterator[Line]:
