@@ -99,7 +99,7 @@ def run_session(cfg: DictConfig, run_dir: Path, launch_dir: Path, show_progress:
             "check the overrides that replace a whole section (`key=null`, `key=5`) with `exorun --cfg job`."
         ) from None
     if cfg.resume and (run_dir / "summary.json").exists():  # finished: touch nothing, not even the CAN log
-        return _finished_summary(run_dir), None
+        return _finished_summary(run_dir), _finish_tracking(cfg, run_dir)
     parts = build_components(cfg, run_dir, launch_dir)
     check = getattr(parts.interpreter, "check", None)
     if check is not None:
@@ -116,6 +116,19 @@ def run_session(cfg: DictConfig, run_dir: Path, launch_dir: Path, show_progress:
         result = session.run()
     describe = getattr(parts.tracker, "describe", None)
     return result.summary, describe() if describe else None
+
+
+def _finish_tracking(cfg: DictConfig, run_dir: Path) -> str | None:
+    """A finished run whose MLflow logging was cut short (a kill after the summary) is
+    completed from its files, as `exorun-sync` would; a fully logged one is left alone."""
+    if cfg.tracking.kind != "mlflow" or (run_dir / "mlflow_sync.json").exists():
+        return None
+    if not (run_dir / "mlflow.json").exists():
+        return None
+    from exorun.tracking.sync import sync_run
+
+    done = sync_run(run_dir.resolve(), None)
+    return f"MLflow: run {done['run_id']} completed from the run's files ({done['status']})"
 
 
 def _finished_summary(run_dir: Path) -> dict:
@@ -293,6 +306,11 @@ def check_fresh_run_dir(path: Path, strict: bool = False, sweep: bool = False) -
         )
 
 
+def _only_locks(path: Path) -> bool:
+    """A folder holding nothing but lock files (a `store=run` participant folder locked, never written)."""
+    return path.is_dir() and all(p.is_dir() or p.name == LOCK_NAME for p in path.rglob("*"))
+
+
 def discard_fresh_dir(run_dir: Path, launch_dir: Path) -> None:
     """Remove a new run directory this invocation made but never wrote a record into, and
     the empty folders made for it (date folders under the launch directory, or the missing
@@ -301,7 +319,7 @@ def discard_fresh_dir(run_dir: Path, launch_dir: Path) -> None:
     with contextlib.suppress(OSError):
         if not run_dir.is_dir() or run_dir == launch_dir or run_dir in launch_dir.parents:
             return
-        if any(p.name not in FRESH_ENTRIES | {"config.yaml"} for p in run_dir.iterdir()):
+        if any(p.name not in FRESH_ENTRIES | {"config.yaml"} and not _only_locks(p) for p in run_dir.iterdir()):
             return
         for p in run_dir.iterdir():
             shutil.rmtree(p) if p.is_dir() else p.unlink()

@@ -244,9 +244,12 @@ def test_a_session_killed_after_create_run_is_repaired_by_its_resume(tmp_path):
     (partial,) = _runs(client)
     assert not partial.data.params and not (run_dir / "mlflow_sync.json").exists()
 
+    # Killed after the session had finished (its summary written), the resume completes the run
+    # from its files as exorun-sync does; killed earlier, the resumed session logs it (params say so).
+    finished = (run_dir / "summary.json").exists()
     resumed = _run(tmp_path, f"resume={run_dir}")
     assert resumed.returncode == 0, resumed.stderr
-    assert _assert_complete(client, run_dir, resumed=True) == partial.info.run_id and len(_runs(client)) == 1
+    assert _assert_complete(client, run_dir, resumed=not finished) == partial.info.run_id and len(_runs(client)) == 1
 
 
 def test_a_kill_before_the_run_id_is_written_finds_the_run_by_its_session_id(tmp_path):
