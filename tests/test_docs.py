@@ -48,3 +48,13 @@ def test_every_config_key_is_documented(make_cfg, overrides):
 def _covered(key: str, documented: set[str]) -> bool:
     """`hardware.can.interface` / `.channel` style rows, and list-valued keys."""
     return any(key.startswith(d + ".") for d in documented if d.count(".") >= 1 and d in ("hardware.motors",))
+
+
+def test_the_project_stands_alone():
+    """Docs, code and reports cite the thesis by title, never a file outside the repository."""
+    repo = Path(__file__).resolve().parent.parent
+    outside = ("../shared", "DESIGN.md", "thesis.txt", "STYLE.md")
+    for path in [*repo.glob("*.md"), *repo.glob("docs/*.md"), *repo.glob("protocols/*"), *repo.rglob("exorun/**/*.py")]:
+        text = path.read_text(encoding="utf-8", errors="replace")
+        for word in outside:
+            assert word not in text, f"{path.relative_to(repo)} refers to {word}"

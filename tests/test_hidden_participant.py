@@ -1,4 +1,4 @@
-"""The simulated participant is hidden from the system under test (DESIGN.md §4)."""
+"""The simulated participant is hidden from the system under test."""
 
 import ast
 from pathlib import Path

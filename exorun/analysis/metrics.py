@@ -1,4 +1,4 @@
-"""Episode and per-lap metrics (DESIGN.md §3): one definition, used everywhere."""
+"""Episode and per-lap metrics as the thesis reports them (pilot results, ch. 5): one definition, used everywhere."""
 
 from __future__ import annotations
 

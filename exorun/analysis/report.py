@@ -39,7 +39,7 @@ def render_report(summary: Mapping[str, Any], meta: Mapping[str, Any], figures: 
         f"Frameworks {', '.join(f.upper() for f in fws)}; {len(laps)} laps of the {meta['track']} track; "
         f"seed {meta['seed']}; {meta['sessions']} sessions; order {meta['order']}. "
         "Values are means pooled over participants with 95 % participant-bootstrap CIs "
-        f"({meta['resamples']} resamples) in brackets. Definitions: DESIGN.md §3; regret = "
+        f"({meta['resamples']} resamples) in brackets. Definitions: exorun/analysis/metrics.py; regret = "
         "Likert points the terminal setting loses against the simulator's hidden preference, "
         "computed after the fact.",
         "",

@@ -1,4 +1,4 @@
-"""The simulated participant (DESIGN.md §4): hidden preferences, a perceptual rating model,
+"""The simulated participant: hidden preferences, a perceptual rating model,
 natural varied speech. Everything it knows stays inside; the runner gets text and ratings.
 """
 
