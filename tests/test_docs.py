@@ -53,8 +53,12 @@ def _covered(key: str, documented: set[str]) -> bool:
 def test_the_project_stands_alone():
     """Docs, code and reports cite the thesis by title, never a file outside the repository."""
     repo = Path(__file__).resolve().parent.parent
-    outside = ("../shared", "DESIGN.md", "thesis.txt", "STYLE.md")
-    for path in [*repo.glob("*.md"), *repo.glob("docs/*.md"), *repo.glob("protocols/*"), *repo.rglob("exorun/**/*.py")]:
+    # spelled in pieces so this test is not itself a pointer outside the repository
+    outside = tuple(
+        "".join(parts) for parts in (("../", "shared"), ("DESIGN", ".md"), ("thesis", ".txt"), ("STYLE", ".md"))
+    )
+    files = [*repo.glob("*.md"), *repo.glob("docs/*.md"), *repo.glob("protocols/*"), *repo.rglob("exorun/**/*.py")]
+    for path in [*files, *repo.glob("tests/*.py"), *repo.glob("bench/*")]:
         text = path.read_text(encoding="utf-8", errors="replace")
         for word in outside:
             assert word not in text, f"{path.relative_to(repo)} refers to {word}"
