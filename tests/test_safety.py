@@ -263,7 +263,9 @@ def test_no_frame_decodes_past_the_limit_for_any_range(t_min, t_max, frac, side)
     bus = can.Bus(interface="virtual", channel=f"lim-{uuid.uuid4().hex}")
     try:
         pair = MotorPair(bus, [MotorSpec(1, "left", -1.0), MotorSpec(2, "right", 1.0)], ranges, torque_limit_nm=limit)
-        decoded = unpack_command(pair._pack_within_limit(side * limit), ranges).torque_nm
+        data, reported = pair._pack_within_limit(side * limit)
+        decoded = unpack_command(data, ranges).torque_nm
+        assert reported == decoded
     finally:
         bus.shutdown()
     assert abs(decoded) <= limit and abs(decoded - side * limit) <= 2 * (t_max - t_min) / 4095

@@ -150,22 +150,24 @@ class MotorPair:
                 raise CommandOutOfEnvelope(
                     f"refused torque command {tau!r} N·m for the {m.side} motor (limit ±{self.torque_limit_nm} N·m)"
                 )
-            frames.append((m, self._pack_within_limit(m.sign * tau)))
+            frames.append((m, *self._pack_within_limit(m.sign * tau)))
         sent: dict[str, float] = {}
-        for m, data in frames:
+        for m, data, decoded_nm in frames:
             self._send(m.motor_id, data)
-            sent[m.side] = m.sign * unpack_command(data, self.ranges).torque_nm
+            sent[m.side] = m.sign * decoded_nm
         return sent
 
-    def _pack_within_limit(self, torque_nm: float) -> bytes:
-        """The firmware's codec truncates toward the range minimum, so a negative command can
-        decode one step (≈9 mN·m) beyond the limit; then encode one step toward zero instead."""
+    def _pack_within_limit(self, torque_nm: float) -> tuple[bytes, float]:
+        """The frame and the torque it decodes to. The firmware's codec truncates toward the range
+        minimum, and float rounding can overshoot too, so a command at the limit can decode a hair
+        beyond it; then encode one step toward zero instead."""
         data = pack_command(Command(torque_nm=torque_nm), self.ranges)
         decoded = unpack_command(data, self.ranges).torque_nm
-        if abs(decoded) > self.torque_limit_nm:  # one step toward zero (float rounding can overshoot too)
+        if abs(decoded) > self.torque_limit_nm:
             step_nm = (self.ranges.t_max - self.ranges.t_min) / 4095
             data = pack_command(Command(torque_nm=torque_nm - math.copysign(step_nm, decoded)), self.ranges)
-        return data
+            decoded = unpack_command(data, self.ranges).torque_nm
+        return data, decoded
 
     def collect(self, timeout_s: float | None = None) -> dict[int, Reply]:
         """One reply per motor, or MotorTimeout; fault codes raise MotorFault."""
