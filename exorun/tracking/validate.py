@@ -188,6 +188,18 @@ def _schema_problems(validator: jsonschema.Draft202012Validator, value: Any) -> 
     return [Problem("/".join(map(str, e.absolute_path)), e.message) for e in errors]
 
 
+def _schema_check(validator: jsonschema.Draft202012Validator) -> Check:
+    """A check that is the schema alone."""
+    return lambda value: _schema_problems(validator, value)
+
+
+check_progress = _schema_check(_PROGRESS)
+check_calibration = _schema_check(_CALIBRATION)
+check_session = _schema_check(_SESSION)
+check_questionnaire = _schema_check(_QUESTIONNAIRE)
+check_manifest = _schema_check(_MANIFEST)
+
+
 def check_record(record: dict[str, Any]) -> list[Problem]:
     """An interaction record (`interactions.jsonl`, `history.jsonl`): the schema, then what it cannot say."""
     problems = _schema_problems(_RECORD, record)
@@ -201,18 +213,6 @@ def check_record(record: dict[str, Any]) -> list[Problem]:
     if abs(record["reward"] - expected_reward) > 1e-9:
         problems.append(Problem("reward", f"{record['reward']} is not (likert − 4) / 3 = {expected_reward:.6g}"))
     return problems
-
-
-def check_progress(entry: dict[str, Any]) -> list[Problem]:
-    return _schema_problems(_PROGRESS, entry)
-
-
-def check_calibration(calibration: dict[str, Any]) -> list[Problem]:
-    return _schema_problems(_CALIBRATION, calibration)
-
-
-def check_session(meta: dict[str, Any]) -> list[Problem]:
-    return _schema_problems(_SESSION, meta)
 
 
 def check_study(meta: dict[str, Any]) -> list[Problem]:
@@ -288,14 +288,6 @@ def check_episode(entry: dict[str, Any]) -> list[Problem]:
     if not problems and entry["frame"] is not None and entry["frame_source"] is None:
         problems.append(Problem("frame_source", "is null, but a frame is named"))
     return problems
-
-
-def check_questionnaire(answers: dict[str, Any]) -> list[Problem]:
-    return _schema_problems(_QUESTIONNAIRE, answers)
-
-
-def check_manifest(manifest: dict[str, Any]) -> list[Problem]:
-    return _schema_problems(_MANIFEST, manifest)
 
 
 def check_oracle(line: dict[str, Any]) -> list[Problem]:
