@@ -78,7 +78,7 @@ def time_select_update(bandit, X) -> tuple[float, float]:
 def session_wall(args: list[str], repeats: int) -> tuple[list[float], list[float]]:
     """Wall seconds of `exorun` processes, and for background tracking how long after each
     exit its detached sync finished (waited for, so it never overlaps the next measurement)."""
-    exe = [sys.executable, "-m", "exorun.cli"]
+    exe = [sys.executable, "-m", "exorun.app.cli"]
     walls, sync_after = [], []
     with tempfile.TemporaryDirectory() as tmp:
         env = {**os.environ, "PYTHONWARNINGS": "ignore"}

@@ -20,10 +20,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from hydra import compose, initialize_config_dir
 
-import exorun.cli  # noqa: F401  (resolvers)
+import exorun.app.cli  # noqa: F401  (resolvers)
+from exorun.app.devices import build_exo, weights_path
+from exorun.app.factory import build_world
 from exorun.control.tcn import StreamingTCN, load_tcn
-from exorun.factory import build_world
-from exorun.hardware.build import build_exo, weights_path
 from exorun.types import Params
 
 CONF = Path(__file__).resolve().parent.parent / "conf"

@@ -20,15 +20,15 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from exorun.bandit.arms import ArmGrid
 from exorun.bandit.context import ContextEncoder
 from exorun.frameworks.f3 import F3Policy
-from exorun.hardware.sim import SimExo
 from exorun.interpret.base import InterpreterInput
 from exorun.interpret.clients import OllamaChat, RetryPolicy
 from exorun.interpret.guarded import VlmInterpreter
 from exorun.interpret.rules import RulesInterpreter
-from exorun.participants.voice import EspeakVoice
-from exorun.participants.world import Body, SimWorld
 from exorun.perception.asr import Utterance, WhisperSpeech
-from exorun.perception.render import render_scene
+from exorun.sim.device import SimExo
+from exorun.sim.render import render_scene
+from exorun.sim.voice import EspeakVoice
+from exorun.sim.world import Body, SimWorld
 from exorun.types import Params
 from tests.fake_vlm import FakeVlm
 

@@ -21,7 +21,7 @@ def run(args: list[str], cwd: str) -> float:
     env = {**os.environ, "PYTHONWARNINGS": "ignore"}
     t0 = time.perf_counter()
     subprocess.run(
-        [sys.executable, "-m", "exorun.cli", *args],
+        [sys.executable, "-m", "exorun.app.cli", *args],
         cwd=cwd,
         env=env,
         check=True,

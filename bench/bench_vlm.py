@@ -24,7 +24,7 @@ from exorun.interpret.base import InterpreterInput
 from exorun.interpret.clients import OllamaChat, RetryPolicy
 from exorun.interpret.guarded import VlmInterpreter
 from exorun.interpret.rules import RulesInterpreter
-from exorun.perception.render import render_scene
+from exorun.sim.render import render_scene
 from exorun.types import Params
 from tests.fake_vlm import FakeVlm
 

@@ -52,7 +52,7 @@ hydra:
   callbacks:
     # Creates the MLflow experiment before parallel jobs start; prints the sweep summary.
     exorun_sweep:
-      _target_: exorun.analysis.sweep.SweepCallback
+      _target_: exorun.app.sweep.SweepCallback
   help:
     app_name: exorun
     header: |

@@ -8,9 +8,9 @@ from pathlib import Path
 import pytest
 from hydra import compose, initialize_config_dir
 
-import exorun.cli  # noqa: F401  (registers the resolvers the config uses)
-from exorun.factory import build_components, session_spec
-from exorun.protocol.session import Session
+import exorun.app.cli  # noqa: F401  (registers the resolvers the config uses)
+from exorun.app.factory import build_components, session_spec
+from exorun.session.session import Session
 
 REPO = Path(__file__).resolve().parent.parent
 CONF = REPO / "conf"
@@ -30,7 +30,7 @@ def run_session(tmp_path):
     """Run a session in-process; returns (result, events)."""
 
     def _run(cfg, run_dir: Path | None = None):
-        from exorun.config import validate
+        from exorun.app.config import validate
 
         validate(cfg)
         d = run_dir or tmp_path / "run"
@@ -46,7 +46,7 @@ def exorun_cmd(script: str = "exorun") -> list[str]:
     exe = shutil.which(script)
     if exe:
         return [exe]
-    return [sys.executable, "-m", {"exorun": "exorun.cli", "exorun-sync": "exorun.tracking.sync"}[script]]
+    return [sys.executable, "-m", {"exorun": "exorun.app.cli", "exorun-sync": "exorun.tracking.sync"}[script]]
 
 
 @pytest.fixture

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from exorun.tracking.jsonl import read_jsonl
+from exorun.records.jsonl import read_jsonl
 from tests.conftest import exorun_cmd
 
 VOLATILE = ("timestamp", "session_id", "record_id", "latency_s")
@@ -202,8 +202,8 @@ def test_runs_from_any_directory(cli, tmp_path):
 def test_a_failed_session_is_logged_in_the_background_as_failed(make_cfg, tmp_path):
     from omegaconf import OmegaConf
 
-    from exorun.factory import build_components, session_spec
-    from exorun.protocol.session import Session
+    from exorun.app.factory import build_components, session_spec
+    from exorun.session.session import Session
     from exorun.tracking.sync import BackgroundTracker
 
     uri = f"sqlite:///{tmp_path}/ml.db"

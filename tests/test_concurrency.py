@@ -13,8 +13,8 @@ from pathlib import Path
 
 import pytest
 
-from exorun.tracking.jsonl import read_jsonl
-from exorun.tracking.lock import DirLock, LockHeld, is_locked
+from exorun.records.jsonl import read_jsonl
+from exorun.records.lock import DirLock, LockHeld, is_locked
 from tests.conftest import exorun_cmd
 
 

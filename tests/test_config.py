@@ -1,6 +1,6 @@
 import pytest
 
-from exorun.config import validate
+from exorun.app.config import validate
 from exorun.errors import ConfigError
 
 

@@ -13,9 +13,9 @@ from pathlib import Path
 
 import pytest
 
-from exorun.participants.console import parse_likert, parse_tlx
-from exorun.participants.enroll import enroll
-from exorun.tracking.jsonl import read_jsonl
+from exorun.app.console import parse_likert, parse_tlx
+from exorun.app.enroll import enroll
+from exorun.records.jsonl import read_jsonl
 
 from .conftest import exorun_cmd
 

@@ -12,11 +12,11 @@ import torch
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from exorun.control.assistance import TORQUE_LIMIT_NM, DelayLine, ParamRamp, assist_torque
-from exorun.control.loop import AssistController, SafetyConfig
+from exorun.app.devices import weights_path
+from exorun.control.assistance import DelayLine, ParamRamp, assist_torque
+from exorun.control.loop import AssistController
 from exorun.control.tcn import TCN, StreamingTCN, load_tcn
 from exorun.errors import DeviceFault
-from exorun.hardware.build import weights_path
 from exorun.hardware.mit_codec import (
     ENTER_MOTOR_MODE,
     EXIT_MOTOR_MODE,
@@ -30,7 +30,8 @@ from exorun.hardware.mit_codec import (
     unpack_reply,
 )
 from exorun.hardware.motor import MotorFault, MotorPair, MotorSpec, MotorTimeout, OverTemperature
-from exorun.hardware.sim_motor import SimulatedAK80
+from exorun.safety import HARD_TORQUE_LIMIT_NM, SafetyConfig
+from exorun.sim.motors import SimulatedAK80
 from exorun.types import Params
 
 V20 = MotorRanges(v_min=-25.64, v_max=25.64)
@@ -215,7 +216,7 @@ def test_delay_line_and_ramp():
 )
 def test_assist_torque_never_exceeds_limit(taus, scale):
     out = assist_torque(np.array(taus), scale)
-    assert np.all(np.abs(out) <= TORQUE_LIMIT_NM)
+    assert np.all(np.abs(out) <= HARD_TORQUE_LIMIT_NM)
 
 
 @pytest.fixture(scope="module")
@@ -241,8 +242,8 @@ def test_torque_limit_holds_under_random_parameter_changes(demo_model, changes):
 # -- the mock device: safety under faults --------------------------------------------------
 @pytest.fixture
 def mock_device(make_cfg, tmp_path):
-    from exorun.factory import build_world
-    from exorun.hardware.build import build_exo
+    from exorun.app.devices import build_exo
+    from exorun.app.factory import build_world
 
     def _make(*overrides):
         cfg = make_cfg("hardware=mock", "hardware.can.log=null", *overrides)

@@ -20,9 +20,9 @@ from pathlib import Path
 import pytest
 
 from exorun.errors import CorruptFileError
-from exorun.tracking.jsonl import JsonlWriter, read_json, read_jsonl, scan_jsonl
-from exorun.tracking.store import ParticipantStore
-from exorun.tracking.validate import (
+from exorun.records.jsonl import JsonlWriter, read_json, read_jsonl, scan_jsonl
+from exorun.records.store import ParticipantStore
+from exorun.records.validate import (
     JSON_CHECKS,
     JSONL_CHECKS,
     MAX_BASELINE_PITCH_DEG,
@@ -38,7 +38,7 @@ BAD = 2  # 0-based index of the line every JSONL corruption damages: "line 3" in
 
 def doctor_cmd() -> list[str]:
     exe = shutil.which("exorun-doctor")
-    return [exe] if exe else [sys.executable, "-m", "exorun.doctor"]
+    return [exe] if exe else [sys.executable, "-m", "exorun.app.doctor"]
 
 
 def run(cmd: list[str], cwd: Path, timeout: float = 120) -> subprocess.CompletedProcess[str]:
@@ -360,7 +360,7 @@ def test_docs_describe_the_checked_files_and_ranges():
 
 
 def test_tlx_check_knows_the_questionnaire_the_console_asks():
-    from exorun.participants.console import NASA_TLX
+    from exorun.app.console import NASA_TLX
 
     assert tuple(key for key, _ in NASA_TLX) == TLX_SCALES
 

@@ -3,7 +3,7 @@ import pytest
 from exorun.interpret.base import InterpreterInput
 from exorun.interpret.rules import RulesInterpreter, frame_features, parse_intent
 from exorun.interpret.schema import schema_errors, validate_interpretation
-from exorun.perception.render import render_scene
+from exorun.sim.render import render_scene
 from exorun.types import Params
 
 PHRASINGS = [

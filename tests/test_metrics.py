@@ -1,6 +1,6 @@
 import pytest
 
-from exorun.analysis.metrics import Episode, episode_metrics, per_lap_metrics
+from exorun.metrics.episodes import Episode, episode_metrics, per_lap_metrics
 
 
 def test_episode_flags():

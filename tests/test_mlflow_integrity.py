@@ -18,7 +18,7 @@ import pytest
 from mlflow import MlflowClient
 from omegaconf import OmegaConf
 
-from exorun.tracking.jsonl import read_jsonl
+from exorun.records.jsonl import read_jsonl
 from exorun.tracking.mlflow_tracker import KILL_AT_ENV, KILL_POINTS, flatten, stuck_migration
 from tests.conftest import exorun_cmd
 

@@ -11,8 +11,8 @@ from pathlib import Path
 
 import pytest
 
-from exorun.participants.enroll import enroll
-from exorun.tracking.jsonl import read_jsonl
+from exorun.app.enroll import enroll
+from exorun.records.jsonl import read_jsonl
 from tests.conftest import exorun_cmd
 
 STABLE = ("record_id", "session_id", "timestamp", "latency_s", "interpreter", "speech")

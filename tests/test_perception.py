@@ -1,8 +1,8 @@
 import numpy as np
 import pytest
 
-from exorun.participants.world import GRAVITY_MPS2, Body, SimWorld
 from exorun.perception.pitch import calibrate_baseline_deg, mean_pitch_deg, pitch_deg
+from exorun.sim.world import GRAVITY_MPS2, Body, SimWorld
 from exorun.types import ImuWindow
 
 

@@ -1,6 +1,6 @@
 import json
 
-from exorun.tracking.jsonl import JsonlWriter, read_jsonl
+from exorun.records.jsonl import JsonlWriter, read_jsonl
 
 
 def test_torn_tail_is_ignored_and_repaired(tmp_path):
@@ -20,7 +20,7 @@ def test_torn_tail_is_ignored_and_repaired(tmp_path):
 def test_documented_fields_match_schema():
     from pathlib import Path
 
-    from exorun.tracking.records import RECORD_SCHEMA
+    from exorun.records.interaction import RECORD_SCHEMA
 
     doc = (Path(__file__).resolve().parent.parent / "docs" / "records.md").read_text()
     for field in RECORD_SCHEMA["properties"]:

@@ -19,8 +19,8 @@ from typing import Any
 import pytest
 
 from exorun.errors import DeviceFault
-from exorun.tracking.jsonl import read_jsonl
-from exorun.tracking.validate import JSONL_CHECKS, check_device_checkpoint, check_episode, check_session
+from exorun.records.jsonl import read_jsonl
+from exorun.records.validate import JSONL_CHECKS, check_device_checkpoint, check_episode, check_session
 from tests.conftest import exorun_cmd
 from tests.test_integrity import doctor_cmd
 
@@ -204,8 +204,8 @@ def mock_checkpoint(mock_run) -> dict[str, Any]:
 
 @pytest.fixture
 def fresh_mock(make_cfg, tmp_path):
-    from exorun.factory import build_world
-    from exorun.hardware.build import build_exo
+    from exorun.app.devices import build_exo
+    from exorun.app.factory import build_world
 
     cfg = make_cfg("hardware=mock", "hardware.can.log=null", *MOCK[1:])
     device = build_exo(cfg, build_world(cfg), tmp_path)

@@ -15,10 +15,10 @@ from typing import Any
 
 import pytest
 
-from exorun.factory import build_components, session_spec
-from exorun.protocol.session import Session
-from exorun.tracking.jsonl import read_jsonl
-from exorun.tracking.records import validate_record
+from exorun.app.factory import build_components, session_spec
+from exorun.records.interaction import validate_record
+from exorun.records.jsonl import read_jsonl
+from exorun.session.session import Session
 from tests.conftest import exorun_cmd
 
 # Shorter walks than the default protocol (a mock lap is seconds of CPU), and a ramp longer than

@@ -21,13 +21,13 @@ import can
 import pytest
 from omegaconf import OmegaConf
 
+from exorun.app.devices import _unused_log_path, motor_ranges
 from exorun.control.loop import LoopStats
-from exorun.hardware.build import _unused_log_path, motor_ranges
 from exorun.hardware.mit_codec import unpack_command
-from exorun.hardware.motor import HARD_TORQUE_LIMIT_NM
-from exorun.tracking.jsonl import read_jsonl
-from exorun.tracking.lock import DirLock
-from exorun.tracking.validate import MAX_TORQUE_NM, check_device_checkpoint, check_study
+from exorun.records.jsonl import read_jsonl
+from exorun.records.lock import DirLock
+from exorun.records.validate import MAX_TORQUE_NM, check_device_checkpoint, check_study
+from exorun.safety import HARD_TORQUE_LIMIT_NM
 from tests.conftest import exorun_cmd
 from tests.test_integrity import doctor_cmd
 

@@ -13,14 +13,14 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from exorun.control.loop import AssistController, ControlLoop, SafetyConfig
+from exorun.app.devices import weights_path
+from exorun.control.loop import AssistController, ControlLoop
 from exorun.control.tcn import StreamingTCN, load_tcn
 from exorun.errors import DeviceFault
-from exorun.hardware.build import weights_path
 from exorun.hardware.mit_codec import Command, MotorRanges, NonFiniteCommand, pack_command, unpack_command
 from exorun.hardware.motor import CommandOutOfEnvelope, MotorPair, MotorSpec, check_device_limits
-from exorun.hardware.sim import clamp_params
-from exorun.hardware.sim_motor import SimulatedAK80
+from exorun.safety import SafetyConfig, clamp_params
+from exorun.sim.motors import SimulatedAK80
 from exorun.types import Params
 
 V20 = MotorRanges(v_min=-25.64, v_max=25.64)

@@ -4,9 +4,9 @@ import json
 import numpy as np
 import pytest
 
-from exorun.protocol.states import TRANSITIONS, State, TransitionError, check_transition
-from exorun.tracking.jsonl import read_jsonl
-from exorun.tracking.records import validate_record
+from exorun.records.interaction import validate_record
+from exorun.records.jsonl import read_jsonl
+from exorun.session.states import TRANSITIONS, State, TransitionError, check_transition
 
 VOLATILE = ("timestamp", "session_id", "record_id", "latency_s")
 
@@ -98,7 +98,7 @@ def test_history_carries_learning_across_sessions(make_cfg, run_session, tmp_pat
     assert len(history) == len(first.records) + len(second.records)
 
     # The rebuilt bandits equal a batch refit on the whole persisted history.
-    from exorun.factory import build_policy
+    from exorun.app.factory import build_policy
 
     cfg = make_cfg("user=p1", "seed=2", f"store.dir={store}")
     rebuilt = build_policy(cfg)
@@ -128,8 +128,8 @@ def test_recalibrate_flag(make_cfg, run_session, tmp_path):
 
 
 def test_exception_aborts_and_zeroes_device(make_cfg, tmp_path):
-    from exorun.factory import build_components, session_spec
-    from exorun.protocol.session import Session
+    from exorun.app.factory import build_components, session_spec
+    from exorun.session.session import Session
 
     cfg = make_cfg()
     parts = build_components(cfg, tmp_path / "r", tmp_path)
@@ -150,8 +150,8 @@ def test_resume_right_after_an_episode_ended_moves_on(make_cfg, tmp_path):
     not ask the participant about that task again (a second episode would change history)."""
     import shutil
 
-    from exorun.factory import build_components, session_spec
-    from exorun.protocol.session import Session
+    from exorun.app.factory import build_components, session_spec
+    from exorun.session.session import Session
 
     cfg = make_cfg("user=p2", "seed=4")
     ref = tmp_path / "ref"

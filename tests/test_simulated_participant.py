@@ -5,7 +5,7 @@ from exorun.types import Params
 
 
 def _participant(make_cfg, user="p1"):
-    from exorun.factory import build_participant, build_world
+    from exorun.app.factory import build_participant, build_world
 
     cfg = make_cfg(f"user={user}")
     return build_participant(cfg, build_world(cfg)), cfg

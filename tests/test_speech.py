@@ -9,13 +9,13 @@ import numpy as np
 import pytest
 from omegaconf import OmegaConf
 
-from exorun.analysis.wer import wer, word_errors
 from exorun.interpret.rules import parse_intent
-from exorun.participants.voice import EspeakVoice
+from exorun.metrics.wer import wer, word_errors
 from exorun.perception.asr import Utterance, WhisperSpeech
 from exorun.perception.audio import Audio, read_wav, resample, write_wav
 from exorun.perception.audio_sources import WavSource
-from exorun.tracking.jsonl import read_jsonl
+from exorun.records.jsonl import read_jsonl
+from exorun.sim.voice import EspeakVoice
 
 
 @pytest.fixture(scope="module")
@@ -101,8 +101,8 @@ def test_spoken_simulated_session(make_cfg, run_session):
 
 
 def test_reprompt_on_silence_then_continue(make_cfg, tmp_path):
-    from exorun.factory import build_components, session_spec
-    from exorun.protocol.session import Session
+    from exorun.app.factory import build_components, session_spec
+    from exorun.session.session import Session
 
     cfg = make_cfg("asr=whisper", "participant.voice=espeak", "track.laps=1")
     parts = build_components(cfg, tmp_path / "r", tmp_path)

@@ -4,9 +4,9 @@ from collections import Counter
 import pytest
 from hydra import compose, initialize_config_dir
 
-from exorun.analysis.metrics import per_lap_metrics
-from exorun.protocol.study import FIGURES, plan_sessions, run_study
-from exorun.tracking.jsonl import read_jsonl
+from exorun.app.study import FIGURES, plan_sessions, run_study
+from exorun.metrics.episodes import per_lap_metrics
+from exorun.records.jsonl import read_jsonl
 
 from .conftest import CONF
 
@@ -95,7 +95,7 @@ def test_pilot_study_outputs_and_recomputed_numbers(study_cfg, tmp_path):
 def test_report_recomputed_by_exorun_report(study_cfg, tmp_path):
     from rich.console import Console
 
-    from exorun.report_cli import main as report_main
+    from exorun.app.report_cli import main as report_main
 
     cfg = study_cfg("study.frameworks=[f3]", "track.laps=1", "study.participants=[p1,p2]")
     first = run_study(cfg, tmp_path / "s", tmp_path, [], Console(quiet=True), show_progress=False)
@@ -120,7 +120,7 @@ def test_cohort_draws_distinct_participants_with_cis(study_cfg, tmp_path):
 
 
 def test_population_draw_is_seeded_and_jittered():
-    from exorun.participants.population import draw_user
+    from exorun.sim.population import draw_user
 
     base = {
         "id": "p1",

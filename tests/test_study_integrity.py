@@ -21,8 +21,8 @@ from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
 from exorun.errors import ConfigError, CorruptFileError
-from exorun.tracking.jsonl import read_jsonl
-from exorun.tracking.validate import JSONL_CHECKS, check_oracle
+from exorun.records.jsonl import read_jsonl
+from exorun.records.validate import JSONL_CHECKS, check_oracle
 
 from .conftest import CONF, exorun_cmd
 
@@ -201,7 +201,7 @@ def study_cfg():
     ],
 )
 def test_validate_study_names_the_key(study_cfg, override, key):
-    from exorun.protocol.study import validate_study
+    from exorun.app.study import validate_study
 
     with pytest.raises(ConfigError) as exc:
         validate_study(study_cfg(override))
@@ -209,14 +209,14 @@ def test_validate_study_names_the_key(study_cfg, override, key):
 
 
 def test_the_pilot_protocol_is_valid(study_cfg):
-    from exorun.protocol.study import validate_study
+    from exorun.app.study import validate_study
 
     validate_study(study_cfg())
     validate_study(study_cfg("cohort=30", "study.order=counterbalanced"))
 
 
 def test_a_session_that_cannot_be_composed_is_a_config_error(study_cfg, tmp_path):
-    from exorun.protocol.study import plan_sessions, session_config
+    from exorun.app.study import plan_sessions, session_config
 
     cfg = study_cfg()
     planned = plan_sessions(cfg.study, 0, None)[0]
@@ -301,7 +301,7 @@ def test_exorun_report_names_malformed_sweep_jobs(studies, tmp_path):
 
 
 def test_summarize_sweep_skips_a_malformed_job_and_keeps_the_rest(studies, tmp_path):
-    from exorun.analysis.sweep import summarize_sweep
+    from exorun.app.sweep import summarize_sweep
 
     sweep = _sweep(tmp_path, studies["cwd"] / "reference")
     (sweep / "1_p1_f3" / "summary.json").write_text("[]")
@@ -311,7 +311,7 @@ def test_summarize_sweep_skips_a_malformed_job_and_keeps_the_rest(studies, tmp_p
 
 
 def test_overrides_of_a_study_from_before_study_json_come_from_hydra(tmp_path):
-    from exorun.protocol.study import stored_overrides
+    from exorun.app.study import stored_overrides
 
     (tmp_path / ".hydra").mkdir()
     (tmp_path / ".hydra" / "overrides.yaml").write_text("- protocol=pilot\n- tracking=none\n")

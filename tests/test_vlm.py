@@ -19,8 +19,8 @@ from exorun.interpret.clients import OllamaChat, OpenAICompatChat, RetryPolicy
 from exorun.interpret.guarded import VlmInterpreter, clamp_values, parse_reply
 from exorun.interpret.prompts import PROMPT_VERSION, reply_schema
 from exorun.interpret.rules import RulesInterpreter
-from exorun.tracking.jsonl import read_jsonl
-from exorun.tracking.records import validate_record
+from exorun.records.interaction import validate_record
+from exorun.records.jsonl import read_jsonl
 from exorun.types import Frame, Params
 
 from .fake_vlm import FAULTS, FakeVlm
@@ -248,7 +248,7 @@ def test_frame_sources(tmp_path):
 
 def test_sim_frames_are_real_jpegs():
     from exorun.perception.jpeg import jpeg_base64
-    from exorun.perception.render import render_scene
+    from exorun.sim.render import render_scene
 
     b64 = jpeg_base64(render_scene("stair_descent", "outdoor", 0, "x", size=448), max_side=448)
     with Image.open(io.BytesIO(base64.b64decode(b64))) as img:

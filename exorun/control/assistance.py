@@ -5,13 +5,15 @@ from __future__ import annotations
 
 import numpy as np
 
-TORQUE_LIMIT_NM = 10.0  # thesis §3.5: assistance capped at 10 N·m
+from exorun.safety import HARD_TORQUE_LIMIT_NM, SCALE_MAX_PCT
 
 
-def assist_torque(tau_bio_delayed_nm: np.ndarray, scale_pct: float, limit_nm: float = TORQUE_LIMIT_NM) -> np.ndarray:
+def assist_torque(
+    tau_bio_delayed_nm: np.ndarray, scale_pct: float, limit_nm: float = HARD_TORQUE_LIMIT_NM
+) -> np.ndarray:
     """Assistance for each side from the delayed biological moment; never beyond ±limit."""
-    limit = min(abs(limit_nm), TORQUE_LIMIT_NM)
-    scale = min(30.0, max(0.0, scale_pct)) / 100.0
+    limit = min(abs(limit_nm), HARD_TORQUE_LIMIT_NM)
+    scale = min(SCALE_MAX_PCT, max(0.0, scale_pct)) / 100.0
     out = np.clip(scale * np.nan_to_num(tau_bio_delayed_nm, nan=0.0, posinf=0.0, neginf=0.0), -limit, limit)
     return out
 

@@ -6,7 +6,6 @@ a stop, SIGINT or an exception fades torque to zero and disables the motors.
 
 from __future__ import annotations
 
-import math
 import time
 from collections import deque
 from collections.abc import Callable
@@ -15,10 +14,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from exorun.control.assistance import DelayLine, ParamRamp, assist_torque
-from exorun.control.tcn import LowPass, StreamingTCN
+from exorun.control.tcn import MIRROR_SIGNS, LowPass, StreamingTCN
 from exorun.errors import DeviceFault
-from exorun.hardware.gait import MIRROR_SIGNS
-from exorun.hardware.motor import HARD_TORQUE_LIMIT_NM, CommandOutOfEnvelope, MotorPair, MotorTimeout
+from exorun.hardware.motor import CommandOutOfEnvelope, MotorPair, MotorTimeout
+from exorun.safety import DELAY_MAX_S, SafetyConfig
 
 
 @dataclass
@@ -71,30 +70,6 @@ class LoopStats:
         }
 
 
-@dataclass(frozen=True)
-class SafetyConfig:
-    torque_limit_nm: float = 10.0
-    watchdog_s: float = 0.05  # no motor reply / IMU sample for this long → zero torque + fault
-    fade_s: float = 0.05  # torque fades to zero over this on any stop
-    ramp_s: float = 1.0  # parameter changes are ramped over this
-
-    def __post_init__(self) -> None:
-        # Checked here as well as in the config: a NaN limit compares false with everything
-        # and once reached the codec as full negative torque.
-        checks = {  # name: (value, may be zero, upper bound)
-            "torque_limit_nm": (self.torque_limit_nm, False, HARD_TORQUE_LIMIT_NM),
-            "watchdog_s": (self.watchdog_s, False, 1.0),
-            "fade_s": (self.fade_s, True, 2.0),
-            "ramp_s": (self.ramp_s, True, 10.0),
-        }
-        for name, (value, zero_ok, hi) in checks.items():
-            if not (math.isfinite(value) and (value >= 0.0 if zero_ok else value > 0.0) and value <= hi):
-                raise DeviceFault(
-                    f"safety.{name} = {value!r} refused by the device: it must be finite, "
-                    f"{'>= 0' if zero_ok else '> 0'} and <= {hi}"
-                )
-
-
 class AssistController:
     """The per-tick computation, free of I/O: inputs → torques (tested directly)."""
 
@@ -111,7 +86,7 @@ class AssistController:
         self.rate_hz = rate_hz
         self.safety = safety
         self.lowpass = LowPass(lowpass_hz, rate_hz, 2)
-        self.delay = DelayLine(0.3, rate_hz, 2)
+        self.delay = DelayLine(DELAY_MAX_S, rate_hz, 2)
         self.ramp = ParamRamp(scale_pct, delay_s, safety.ramp_s)
         self._x = np.zeros((2, tcn.mean.shape[0]))
         self.tau_bio = np.zeros(2)

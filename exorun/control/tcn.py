@@ -17,6 +17,10 @@ import numpy as np
 import torch
 from torch import nn
 
+# The left leg's sensors are mounted mirrored: their lateral axes (acc y, gyro x and y of the thigh
+# and pelvis) change sign. The controller multiplies the left inputs by this to see a right leg.
+MIRROR_SIGNS = np.array([1, -1, 1, -1, -1, 1, 1, -1, 1, -1, -1, 1, 1, 1], dtype=np.float64)
+
 
 @dataclass(frozen=True)
 class TCNConfig:

@@ -1,5 +1,6 @@
 """Where the controller's inputs come from: per tick, 14 values per side and the pelvis
-accelerometer. The mock reads the synthetic gait; a lab's board plugs in its own reader."""
+accelerometer. A lab's IMU/encoder board plugs in its own reader (`hardware.imu._target_`); the
+simulation's is `exorun.sim.gait_imu.GaitImuReader`."""
 
 from __future__ import annotations
 
@@ -7,68 +8,8 @@ from typing import Protocol
 
 import numpy as np
 
-from exorun.hardware.gait import GaitChunk, GaitGenerator
-from exorun.participants.world import SimWorld
 
 
 class ImuReader(Protocol):
     def read(self, now_s: float) -> tuple[np.ndarray, np.ndarray, float | None, np.ndarray]:
         """(inputs_right (14,), inputs_left (14,), sample time or None if no new sample, pelvis acc (3,))."""
-
-    def hip(self) -> tuple[np.ndarray, np.ndarray]:
-        """(angle, velocity) per side (right, left) at the last sample — for the simulated motors."""
-
-
-class GaitImuReader:
-    """The simulated participant's gait on the current task of the simulated world."""
-
-    CHUNK = 200
-
-    def __init__(self, world: SimWorld, rate_hz: float, mass_kg: float = 70.0):
-        self.world = world
-        self.rate_hz = rate_hz
-        self.mass_kg = mass_kg
-        self._task: str | None = None
-        self._gen: GaitGenerator | None = None
-        self._chunk: GaitChunk | None = None
-        self._i = 0
-        self._visit = 0
-        self.silent = False  # fault injection: the IMU stops delivering samples
-
-    def _ensure(self) -> None:
-        task = self.world.scene.task
-        if task != self._task or self._gen is None:
-            self._task = task
-            self._visit += 1
-            body = self.world.body
-            self._gen = GaitGenerator(
-                task,
-                self.rate_hz,
-                self.world.seed,
-                f"{task}/{self._visit}",
-                self.mass_kg,
-                body.resting_tilt_deg,
-                body.task_lean_deg.get(task, 0.0),
-            )
-            self._chunk, self._i = None, 0
-        if self._chunk is None or self._i >= self.CHUNK:
-            self._chunk, self._i = self._gen.chunk(self.CHUNK), 0
-
-    def read(self, now_s: float) -> tuple[np.ndarray, np.ndarray, float | None, np.ndarray]:
-        self._ensure()
-        c, i = self._chunk, self._i
-        assert c is not None
-        self._i += 1
-        self._last = (
-            c.hip_angle["right"][i],
-            c.hip_angle["left"][i],
-            c.hip_velocity["right"][i],
-            c.hip_velocity["left"][i],
-        )
-        if self.silent:
-            return np.zeros(14), np.zeros(14), None, np.zeros(3)
-        return c.inputs["right"][i], c.inputs["left"][i], now_s, c.pelvis_acc[i]
-
-    def hip(self) -> tuple[np.ndarray, np.ndarray]:
-        ar, al, vr, vl = getattr(self, "_last", (0.0, 0.0, 0.0, 0.0))
-        return np.array([ar, al]), np.array([vr, vl])

@@ -29,11 +29,7 @@ from exorun.hardware.mit_codec import (
 )
 
 # The device's own envelope, checked again here whatever the config said (defence in depth).
-HARD_TORQUE_LIMIT_NM = 10.0  # thesis §3.5: assistance capped at 10 N·m
-# Over-temperature cut-off: exorun's envelope for the AK80-9 (the firmware's own
-# over-temperature error trips near the top of it; a cut-off above it would never act).
-TEMPERATURE_CUTOFF_RANGE_C = (40.0, 100.0)
-REPLY_TIMEOUT_RANGE_S = (1e-4, 0.1)
+from exorun.safety import HARD_TORQUE_LIMIT_NM, REPLY_TIMEOUT_RANGE_S, TEMPERATURE_CUTOFF_RANGE_C
 
 
 def check_motor_list(motors: Sequence[MotorSpec]) -> None:

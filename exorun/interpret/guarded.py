@@ -17,6 +17,7 @@ from exorun.interpret.prompts import PROMPT_VERSION, reask_prompt, reply_schema,
 from exorun.interpret.rules import RulesInterpreter
 from exorun.interpret.schema import Interpretation, schema_errors, validate_interpretation
 from exorun.perception.jpeg import jpeg_base64
+from exorun.safety import DELAY_MAX_S, SCALE_MAX_PCT
 
 FALLBACKS = ("rules", "no_change")
 
@@ -79,8 +80,8 @@ class VlmInterpreter:
         fallback: str = "rules",
         image_max_side: int = 448,
         jpeg_quality: int = 85,
-        scale_range_pct: tuple[float, float] = (0.0, 30.0),
-        delay_range_s: tuple[float, float] = (0.0, 0.3),
+        scale_range_pct: tuple[float, float] = (0.0, SCALE_MAX_PCT),
+        delay_range_s: tuple[float, float] = (0.0, DELAY_MAX_S),
         warm_up: bool = True,
     ):
         if fallback not in FALLBACKS:

@@ -8,6 +8,7 @@ from __future__ import annotations
 import json
 from typing import Any
 
+from exorun.safety import DELAY_MAX_S, SCALE_MAX_PCT
 from exorun.types import Params
 
 PROMPT_VERSION = "exorun-prompt-1"
@@ -69,8 +70,8 @@ def system_prompt(
     current: Params,
     ask_values: bool,
     exemplar: dict[str, Any] | None,
-    scale_range_pct: tuple[float, float] = (0.0, 30.0),
-    delay_range_s: tuple[float, float] = (0.0, 0.3),
+    scale_range_pct: tuple[float, float] = (0.0, SCALE_MAX_PCT),
+    delay_range_s: tuple[float, float] = (0.0, DELAY_MAX_S),
 ) -> str:
     task = TASK_VALUES if ask_values else TASK_CONTEXT
     if exemplar is not None:

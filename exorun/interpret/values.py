@@ -17,10 +17,11 @@ from __future__ import annotations
 import re
 from typing import Any
 
+from exorun.safety import DELAY_MAX_S, SCALE_MAX_PCT
 from exorun.types import Params
 
 STEPS = {"scale": (3.0, 6.0, 10.0), "delay": (0.03, 0.05, 0.08)}
-LIMITS = {"scale": 30.0, "delay": 0.3}
+LIMITS = {"scale": SCALE_MAX_PCT, "delay": DELAY_MAX_S}
 _SMALL = r"\b(a bit|a little|slightly|a tad|just a)\b"
 _LARGE = r"\b(a lot|much|way|really|far|lots)\b"
 

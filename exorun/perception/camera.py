@@ -1,10 +1,11 @@
-"""Frame sources behind one interface: the simulator's camera, an image file, a directory
-of recorded frames replayed in order (optionally one folder per task).
+"""Frame sources behind one interface: an image file, a directory of recorded frames
+replayed in order (optionally one folder per task), no camera. The simulator's camera is
+`exorun.sim.camera.SimCamera`.
 
 A live Project Aria stream plugs in as another `FrameSource`: wrap the Aria client SDK's
 RGB-camera callback (`projectaria_tools` / `aria.sdk`, an optional dependency, imported
 lazily inside the class) so `capture()` returns the newest frame, rectified if wanted,
-as an (h, w, 3) uint8 array. Register it in `exorun.factory.build_camera` under a new
+as an (h, w, 3) uint8 array. Register it in `exorun.app.factory` under a new
 `camera.kind`; nothing else changes.
 """
 
@@ -16,8 +17,8 @@ from typing import Protocol
 import numpy as np
 
 from exorun.errors import ConfigError
-from exorun.participants.world import SimWorld
-from exorun.perception.render import render_scene
+from exorun.sim.render import render_scene
+from exorun.sim.world import SimWorld
 from exorun.types import Frame
 
 IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png")
@@ -25,18 +26,6 @@ IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png")
 
 class FrameSource(Protocol):
     def capture(self, label: str, task: str | None = None) -> Frame | None: ...
-
-
-class SimCamera:
-    """Renders what the simulated participant would see (a synthetic frame)."""
-
-    def __init__(self, world: SimWorld, size: int = 96):
-        self.world = world
-        self.size = size
-
-    def capture(self, label: str, task: str | None = None) -> Frame:
-        s = self.world.scene
-        return render_scene(s.task, s.environment, self.world.seed, label, self.size)
 
 
 def load_image(path: Path) -> Frame:

@@ -322,7 +322,7 @@ class MlflowTracker:
         self._queue.put(None)
         self._worker.join(timeout_s)
         if self.launch_dir is not None and self.complete:
-            from exorun.tracking.jsonl import iter_jsonl
+            from exorun.records.jsonl import iter_jsonl
             from exorun.tracking.sync import mark_synced
 
             iterations = sum(1 for _ in iter_jsonl(self.run_dir / "interactions.jsonl"))

@@ -4,7 +4,7 @@ MLflow receives the run's config and metrics and, at the end, its artifacts — 
 `interactions.jsonl`, which holds every participant transcript. `tracking.allow_remote=true`
 is the one opt-in: with it the artifacts, transcripts included, go to that server; without
 it only a local store (a SQLite file, a directory, a loopback server reached directly) is
-accepted. Called from `exorun.config.validate`, before any session state is written.
+accepted. Called from `exorun.app.config.validate`, before any session state is written.
 """
 
 from __future__ import annotations

@@ -34,10 +34,10 @@ from typing import Any, Protocol
 from omegaconf import OmegaConf
 
 from exorun.errors import ConfigError, CorruptFileError, ExorunError
-from exorun.tracking.jsonl import Problem, read_json, write_json_atomic
+from exorun.records.jsonl import Problem, read_json, write_json_atomic
+from exorun.records.validate import MANIFEST_STATUSES, check_manifest
 from exorun.tracking.mlflow_tracker import RUN_ID_FILE, kill_point, read_run_id
 from exorun.tracking.remote import check_uri
-from exorun.tracking.validate import MANIFEST_STATUSES, check_manifest
 
 MANIFEST = "mlflow.json"
 DONE = "mlflow_sync.json"
@@ -186,10 +186,10 @@ def sync_run(run_dir: Path, uri: str | None = None) -> dict[str, Any]:
     """Log (or complete, or repair) the run in `run_dir` from its files; returns what
     `mlflow_sync.json` says. A damaged file is a `CorruptFileError`, an unusable store a
     `StoreError` (both `ExorunError`); MLflow failing otherwise is a `RuntimeError`."""
-    from exorun.analysis.metrics import per_lap_metrics
-    from exorun.tracking.jsonl import read_jsonl
+    from exorun.metrics.episodes import per_lap_metrics
+    from exorun.records.jsonl import read_jsonl
+    from exorun.records.validate import check_record
     from exorun.tracking.mlflow_tracker import MlflowTracker, git_commit
-    from exorun.tracking.validate import check_record
 
     if not (run_dir / MANIFEST).exists():
         raise ConfigError(

@@ -1,0 +1,544 @@
+"""A study: a protocol's sessions (participants × frameworks), then its report.
+
+`exorun protocol=pilot` composes one session config per (participant, framework) with
+Hydra's compose API, runs them in the declared or counterbalanced order with one shared
+participant store (so calibration happens once per participant), logs each session as an
+MLflow child run of the study's parent run, and writes summary.json, report.md and figures.
+
+`exorun resume=<study dir>` continues a study: it reads the overrides the study was started
+with back from study.json, skips every session that has a summary.json, resumes an
+interrupted one from its own config.yaml, and scores each record in oracle.jsonl once. It
+refuses a study config.yaml edited since the start (study.json holds its hash) and session
+directories the plan has no place for.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import re
+from collections.abc import Sequence
+from dataclasses import dataclass
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+import yaml
+from hydra import compose
+from hydra.core.global_hydra import GlobalHydra
+from hydra.errors import HydraException
+from omegaconf import DictConfig, OmegaConf, open_dict
+from rich.console import Console
+from rich.table import Table
+
+from exorun.app.config import _bool, _choice, _get, _int, _num, validate
+from exorun.app.factory import build_components, build_participant, build_tracker, build_world, session_spec
+from exorun.app.ui import progress_bar
+from exorun.errors import ConfigError, CorruptFileError, RecordError
+from exorun.records.jsonl import JsonlWriter, corrupt_file_error, inspect_json, read_json, read_jsonl
+from exorun.records.lock import DirLock
+from exorun.records.validate import check_oracle, check_record, check_study
+from exorun.reports.figures import fig_comparison, fig_outcomes, fig_satisfaction, fig_settled
+from exorun.reports.report import render_report
+from exorun.reports.study_summary import episode_rows, summarize
+from exorun.reports.table import fmt
+from exorun.session.session import Session
+from exorun.sim.population import draw_user
+from exorun.types import Params, keyed_rng
+
+FIGURES = (
+    "fig5_1_satisfaction_recovery.png",
+    "fig5_2_episode_outcomes.png",
+    "fig5_3_settled_parameters.png",
+    "framework_comparison.png",
+)
+# What run_study writes first: the overrides it was given, so a resume composes the sessions
+# it has not run yet exactly as the original command line would have.
+STUDY_FILE = "study.json"
+ORDERS = ("declared", "counterbalanced")
+MAX_COHORT = 1000  # participants; each runs every framework in this one process: beyond, split the study
+# Fewer resamples than this make the 2.5/97.5 % percentiles of a 95 % CI mostly noise; more
+# than the maximum only costs time (the CI's Monte Carlo error is already far below 0.01).
+MIN_RESAMPLES, MAX_RESAMPLES = 100, 100_000
+# Population jitter (standard deviations), bounded by what the drawn values may span: the
+# parameter envelope (0–30 %, 0–0.3 s), the tilt a mounted IMU accepts, a factor of e.
+POPULATION_SD_MAX = {"scale_sd_pct": 30.0, "delay_sd_s": 0.3, "tilt_sd_deg": 45.0, "weight_cv": 1.0}
+STUDY_NAME = re.compile(r"[A-Za-z0-9_.-]{1,64}")
+# Overrides a resume does not pass on: a fault injected once is not injected again (as for
+# a resumed session), and `resume=` belongs to the invocation, not to the study.
+NOT_RESUMED = ("debug.sigkill_after_records", "resume")
+
+
+@dataclass(frozen=True)
+class PlannedSession:
+    index: int
+    participant: str
+    profile: str  # the user/ config it is built from
+    participant_index: int
+    framework: str
+    seed: int
+
+
+def plan_sessions(study: DictConfig, seed: int, cohort: int | None) -> list[PlannedSession]:
+    frameworks = list(study.frameworks)
+    if cohort is not None:
+        profiles = list(study.population.profiles)
+        people = [(f"c{i + 1:03d}", profiles[i % len(profiles)]) for i in range(cohort)]
+    else:
+        people = [(p, p) for p in study.participants]
+    if study.order not in ("declared", "counterbalanced"):
+        raise ConfigError(f"`study.order` = {study.order!r}; choose declared or counterbalanced.")
+    base = list(frameworks)
+    if study.order == "counterbalanced":
+        keyed_rng(seed, "order").shuffle(base)
+    plan = []
+    for i, (person, profile) in enumerate(people):
+        order = base if study.order == "declared" else base[i % len(base) :] + base[: i % len(base)]
+        for j, fw in enumerate(order):
+            s = seed + i if study.paired_seeds else seed + i * len(order) + j
+            plan.append(PlannedSession(len(plan), person, profile, i, fw, s))
+    return plan
+
+
+def validate_study(cfg: DictConfig) -> None:
+    """Raise ConfigError on the first invalid study setting (`cohort`, `seed`, `study.*`),
+    before run_study writes anything; each session's own config is validated as it is composed."""
+    if not OmegaConf.is_dict(cfg.get("study")):
+        raise ConfigError("`study` must be a mapping (set by a protocol file): run a study with protocol=pilot.")
+    cohort = _get(cfg, "cohort")
+    if cohort is not None and not _whole(cohort, 2, MAX_COHORT):
+        raise ConfigError(
+            f"`cohort` = {cohort!r} is not allowed: pass a whole number of simulated participants from 2 to "
+            f"{MAX_COHORT} (cohort=30), or leave it null to run `study.participants`."
+        )
+    _int(cfg, "seed", 0)
+    name = _get(cfg, "study.name")
+    if not isinstance(name, str) or not STUDY_NAME.fullmatch(name):
+        raise ConfigError(
+            f"`study.name` = {name!r} is not allowed: it names the run directory and the MLflow parent run, "
+            "so use 1–64 letters, digits, `_`, `-` or `.`."
+        )
+    _group_names(cfg, "study.participants", "user")
+    _group_names(cfg, "study.frameworks", "framework")
+    _group_names(cfg, "study.population.profiles", "user")
+    _choice(cfg, "study.order", ORDERS)
+    _bool(cfg, "study.paired_seeds")
+    resamples = _get(cfg, "study.bootstrap_resamples")
+    if not _whole(resamples, MIN_RESAMPLES, MAX_RESAMPLES):
+        raise ConfigError(
+            f"`study.bootstrap_resamples` = {resamples!r} is not allowed: the participant bootstrap needs a whole "
+            f"number of resamples from {MIN_RESAMPLES} to {MAX_RESAMPLES} (the pilot uses 2000)."
+        )
+    for key, most in POPULATION_SD_MAX.items():
+        _num(cfg, f"study.population.{key}", 0.0, most)
+
+
+def _whole(value: Any, lo: int, hi: int) -> bool:
+    """An integer in [lo, hi]; YAML's true/false are not numbers, nor is 2.0 a count."""
+    return isinstance(value, int) and not isinstance(value, bool) and lo <= value <= hi
+
+
+def _group_names(cfg: DictConfig, key: str, group: str) -> list[str]:
+    """A non-empty list of distinct options of a config group (checked against the group when
+    Hydra is initialised, i.e. always when composing; `exorun-report` reads a finished study)."""
+    value = _get(cfg, key)
+    choices = _group_options(group)
+    hint = f"; choose from: {', '.join(choices)}" if choices else ""
+    if not OmegaConf.is_list(value) or not value or not all(isinstance(v, str) for v in value):
+        raise ConfigError(f"`{key}` = {value!r} must be a non-empty list of {group}/ config names{hint}.")
+    names = [str(v) for v in value]
+    for name in names:
+        if names.count(name) > 1:
+            raise ConfigError(f"`{key}` lists {name!r} twice: each may appear once (a study compares distinct ones).")
+        if choices and name not in choices:
+            raise ConfigError(f"`{key}` lists {name!r}, which is not a {group}/ config{hint}.")
+    return names
+
+
+def _group_options(group: str) -> list[str]:
+    gh = GlobalHydra.instance()
+    if not gh.is_initialized():
+        return []
+    return [o for o in gh.config_loader().get_group_options(group) if not o.startswith("_")]
+
+
+def session_config(
+    base_overrides: Sequence[str], planned: PlannedSession, study_cfg: DictConfig, study_dir: Path
+) -> DictConfig:
+    overrides = [*base_overrides, f"user={planned.profile}", f"framework={planned.framework}"]
+    try:
+        cfg = compose("config", overrides=overrides)
+    except HydraException as exc:  # MissingConfigException is also an OSError: not a disk problem here
+        raise ConfigError(
+            f"cannot compose session {planned.index + 1} ({planned.participant} · {planned.framework}) from "
+            f"the overrides {' '.join(overrides)}: {_one_paragraph(exc)}. Check `study.participants`, "
+            "`study.frameworks`, `study.population.profiles` and the command line's overrides."
+        ) from None
+    with open_dict(cfg):
+        cfg.seed = planned.seed
+        cfg.study = None
+        cfg.cohort = None
+        cfg.resume = None
+        cfg.store.dir = str(study_dir / "participants")
+        cfg.ui.progress = False
+        if planned.participant != planned.profile:
+            user = OmegaConf.to_container(cfg.user, resolve=True)
+            population = OmegaConf.to_container(study_cfg.study.population, resolve=True)
+            cfg.user = draw_user(user, planned.participant_index, int(study_cfg.seed), population)  # type: ignore[arg-type]
+    validate(cfg)
+    return cfg
+
+
+def run_study(
+    cfg: DictConfig,
+    study_dir: Path,
+    launch_dir: Path,
+    task_overrides: Sequence[str],
+    console: Console,
+    show_progress: bool = True,
+) -> dict[str, Any]:
+    """Run (or, with `cfg.resume` set, continue) the study in `study_dir`; its summary.
+
+    A resume ignores `task_overrides`: the sessions are composed from the overrides the study
+    was started with (study.json), so it cannot turn into another study half-way."""
+    validate_study(cfg)
+    resuming = bool(cfg.get("resume"))
+    if resuming:
+        finished = _finished_summary(study_dir)
+        if finished is not None:  # nothing left to do: change nothing, report it again
+            return finished
+        check_study_config(study_dir)
+        overrides = [o for o in stored_overrides(study_dir) if _key(o) not in NOT_RESUMED]
+    else:
+        if (study_dir / STUDY_FILE).exists():
+            raise ConfigError(f"{study_dir} already holds a study: continue it with `exorun resume={study_dir}`.")
+        overrides = [o for o in task_overrides if _key(o) != "resume"]
+    study = cfg.study
+    cohort = None if cfg.cohort is None else int(cfg.cohort)
+    base = [o for o in overrides if _key(o) not in ("user", "framework", "seed")]
+    plan = plan_sessions(study, int(cfg.seed), cohort)
+    # Compose and validate every session before any runs: a bad value fails the whole study up front.
+    configs = [session_config(base, p, cfg, study_dir) for p in plan]
+    if resuming:  # a session that started runs on from the config it started with
+        _check_no_strays(study_dir, plan)
+        configs = [
+            load_session_config(_session_dir(study_dir, p), p) if _started(_session_dir(study_dir, p)) else c
+            for p, c in zip(plan, configs, strict=True)
+        ]
+    else:
+        study_dir.mkdir(parents=True, exist_ok=True)
+        OmegaConf.save(cfg, study_dir / "config.yaml", resolve=True)
+        # A resume runs under config.yaml: its hash lets the resume refuse one edited since (check_study_config).
+        digest = _sha256(study_dir / "config.yaml")
+        meta = {"overrides": overrides, "sessions": len(plan), "created": _now(), "config_sha256": digest}
+        _write_atomic(study_dir / STUDY_FILE, meta)
+    scored = {o["record_id"] for o in read_jsonl(study_dir / "oracle.jsonl", check=check_oracle)}
+    parent = _parent_tracker(cfg, study_dir, launch_dir)
+    parent.start(f"study-{study.name}", resumed=resuming)
+    oracle = JsonlWriter(study_dir / "oracle.jsonl")
+    records: list[dict[str, Any]] = []
+    progress = progress_bar(console, show_progress)
+    try:
+        with progress:
+            bar = progress.add_task("study", total=len(plan))
+            for planned, scfg in zip(plan, configs, strict=True):
+                progress.update(bar, description=f"{planned.participant} · {planned.framework}")
+                run_dir = _session_dir(study_dir, planned)
+                done = (run_dir / "summary.json").exists()
+                if done:  # finished before a kill: its records are final, it is not run again
+                    session_records = read_jsonl(run_dir / "interactions.jsonl", check=check_record)
+                else:
+                    # The session directory's own lock, the one `exorun resume=<session dir>` takes first:
+                    # such a resume meanwhile is refused before it builds a device (and opens the CAN log).
+                    with DirLock(run_dir, "run directory"):
+                        if not _started(run_dir):
+                            OmegaConf.save(scfg, run_dir / "config.yaml", resolve=True)
+                        parts = build_components(scfg, run_dir, launch_dir, parent_tracker=parent)
+                        session_records = Session(session_spec(scfg), parts, run_dir).run().records
+                records += session_records
+                # A kill between a session's end and its oracle lines leaves some unscored: score those once.
+                _write_oracle(oracle, scfg, [r for r in session_records if r["record_id"] not in scored])
+                progress.advance(bar)
+                if not show_progress:
+                    what = "already done" if done else "done"
+                    console.log(
+                        f"session {planned.index + 1}/{len(plan)}: {planned.participant} · {planned.framework} {what}"
+                    )
+    except BaseException:
+        parent.finish("FAILED")
+        raise
+    finally:
+        oracle.close()
+    summary = write_study_outputs(study_dir, cfg, records, plan, configs)
+    parent.finish("FINISHED", summary=summary)
+    return summary
+
+
+def write_study_outputs(
+    study_dir: Path,
+    cfg: DictConfig,
+    records: list[dict[str, Any]],
+    plan: Sequence[PlannedSession],
+    configs: Sequence[DictConfig],
+) -> dict[str, Any]:
+    """summary.json, report.md, figures — recomputable from the sessions' files alone.
+    summary.json comes last: a study that has one is finished (a resume then changes nothing)."""
+    regret = {r["record_id"]: r["regret"] for r in read_jsonl(study_dir / "oracle.jsonl", check=check_oracle)}
+    rows = episode_rows(records, regret)
+    frameworks = list(dict.fromkeys(cfg.study.frameworks))
+    laps = int(cfg.track.laps)
+    summary = summarize(rows, frameworks, laps, int(cfg.study.bootstrap_resamples), int(cfg.seed))
+    summary["study"] = {
+        "name": str(cfg.study.name),
+        "sessions": len(plan),
+        "seed": int(cfg.seed),
+        "order": [f"{p.participant}:{p.framework}" for p in plan],
+        "cohort": cfg.cohort,
+        "synthetic": True,
+    }
+    text = json.dumps(summary, indent=2)
+    figures = study_dir / "figures"
+    figures.mkdir(exist_ok=True)
+    fig_satisfaction(summary, frameworks, laps, figures / FIGURES[0])
+    fig_outcomes(summary, frameworks, laps, figures / FIGURES[1])
+    settled_fw = "f3" if "f3" in frameworks else frameworks[-1]
+    fig_settled(rows, settled_fw, _optimum(plan, configs, settled_fw), figures / FIGURES[2])
+    fig_comparison(summary, frameworks, figures / FIGURES[3])
+    meta = {
+        "name": cfg.study.name,
+        "track": cfg.track.name,
+        "seed": cfg.seed,
+        "sessions": len(plan),
+        "order": cfg.study.order,
+        "resamples": cfg.study.bootstrap_resamples,
+        "model": str(cfg.model.kind),
+    }
+    report = render_report(summary, meta, [f"figures/{f}" for f in FIGURES])
+    (study_dir / "report.md").write_text(report)
+    _write_atomic(study_dir / "summary.json", text)
+    return summary
+
+
+def study_table(summary: dict[str, Any]) -> Table:
+    table = Table(title=f"study {summary['study']['name']} · simulated participants", title_justify="left")
+    for col in ("fw", "lap", "episodes", "one-shot", "no-improve", "end Likert", "gain", "regret"):
+        table.add_column(col, justify="right")
+    for fw, laps in summary["frameworks"].items():
+        for lap, m in laps.items():
+            if lap == "all":
+                continue
+            table.add_row(
+                fw.upper(),
+                lap.removeprefix("lap_"),
+                str(m["episodes"]),
+                fmt(m["one_shot_rate"], "{:.0%}"),
+                fmt(m["no_improvement_rate"], "{:.0%}"),
+                fmt(m["mean_terminal_likert"], "{:.2f}"),
+                fmt(m["mean_within_episode_gain"], "{:+.2f}"),
+                fmt(m["regret"], "{:.2f}"),
+            )
+    return table
+
+
+def _write_oracle(oracle: JsonlWriter, cfg: DictConfig, records: list[dict[str, Any]]) -> None:
+    """Simulation only, after the fact: what each applied setting lost against the hidden optimum."""
+    if not records:
+        return
+    person = build_participant(cfg, build_world(cfg))
+    for r in records:
+        oracle.append(
+            {
+                "record_id": r["record_id"],
+                "regret": person.regret(r["task"], Params.from_dict(r["params_after"])),
+            }
+        )
+
+
+def _optimum(plan: Sequence[PlannedSession], configs: Sequence[DictConfig], fw: str) -> dict:
+    out = {}
+    for p, c in zip(plan, configs, strict=True):
+        if p.framework == fw:
+            for task, pref in c.user.preferences.items():
+                out[(p.participant, task)] = (float(pref.scale_pct), float(pref.delay_s))
+    return out
+
+
+def _parent_tracker(cfg: DictConfig, study_dir: Path, launch_dir: Path) -> Any:
+    from exorun.tracking.mlflow_tracker import MlflowTracker, NullTracker
+
+    tracker = build_tracker(cfg, study_dir, launch_dir, live=True)
+    if isinstance(tracker, NullTracker):
+        return tracker
+    tracker.tags = {"study": str(cfg.study.name), "seed": str(cfg.seed), "kind": "study"}
+    tracker.artifacts = ("config.yaml", "summary.json", "report.md", "figures")
+    assert isinstance(tracker, MlflowTracker)
+    return tracker
+
+
+def recompute_study(study_dir: Path) -> dict[str, Any]:
+    """Rebuild summary.json, report.md and figures from the files a finished study left on disk.
+    Every problem is an ExorunError naming the file (exorun-report prints it as one paragraph)."""
+    path = study_dir / "config.yaml"
+    cfg = load_yaml(path)
+    try:
+        validate_study(cfg)
+        plan = plan_sessions(cfg.study, int(cfg.seed), None if cfg.cohort is None else int(cfg.cohort))
+    except ConfigError as exc:
+        raise CorruptFileError(f"{path} is not a valid study config: {exc}") from None
+    configs, records = [], []
+    for planned in plan:
+        run_dir = _session_dir(study_dir, planned)
+        if not (run_dir / "summary.json").exists():
+            raise RecordError(
+                f"{run_dir} has no summary.json: session {planned.index + 1} of {len(plan)} did not finish, so the "
+                f"study has no report yet. Finish it with `exorun resume={study_dir}` (it writes the report)."
+            )
+        configs.append(load_session_config(run_dir, planned))
+        records += read_jsonl(run_dir / "interactions.jsonl", check=check_record)
+    return write_study_outputs(study_dir, cfg, records, plan, configs)
+
+
+def load_yaml(path: Path) -> DictConfig:
+    """A config.yaml exorun wrote, or CorruptFileError naming it (in one paragraph)."""
+    backup = path.parent / ".hydra" / "config.yaml"
+    restore = (
+        f"Restore it from {backup} (the unresolved original) or a backup."
+        if backup.is_file()
+        else "Restore it from a backup: it is the config this run began with."
+    )
+    if not path.is_file():
+        raise CorruptFileError(f"{path} is missing: exorun wrote it when the run began and needs it. {restore}")
+    try:
+        cfg = OmegaConf.load(path)
+    except Exception as exc:  # YAML/UTF-8 errors of every kind: name the file, not the parser
+        raise CorruptFileError(
+            f"{path} is unreadable ({type(exc).__name__}: {_one_paragraph(exc)}). Nothing was changed. {restore}"
+        ) from None
+    if not OmegaConf.is_dict(cfg):
+        raise CorruptFileError(f"{path} is not a YAML mapping, so not an exorun config. {restore}")
+    return cfg  # type: ignore[return-value]
+
+
+def load_session_config(run_dir: Path, planned: PlannedSession) -> DictConfig:
+    """A started session's own config.yaml, checked against the study's plan for its directory."""
+    path = run_dir / "config.yaml"
+    cfg = load_yaml(path)
+    found = tuple(OmegaConf.select(cfg, k) for k in ("user.id", "framework.name", "seed"))
+    expected = (planned.participant, planned.framework, planned.seed)
+    if found != expected:
+        raise RecordError(
+            f"{path} is for participant, framework, seed {found}, but the study's plan puts "
+            f"{expected} in {run_dir.name}: the session directory does not belong to this study. Move it "
+            "aside, or restore the study's own config.yaml."
+        )
+    if not OmegaConf.is_dict(OmegaConf.select(cfg, "user.preferences")):
+        raise CorruptFileError(f"{path} has no `user.preferences`, so it is not an exorun session config.")
+    with open_dict(cfg):
+        cfg.debug.sigkill_after_records = None  # a fault injected once is not injected again
+    return cfg
+
+
+def stored_overrides(study_dir: Path) -> list[str]:
+    """The overrides the study was started with: study.json, or Hydra's record of the command
+    line for a study started before study.json existed."""
+    path = study_dir / STUDY_FILE
+    if path.exists():
+        return list(read_json(path, check=check_study)["overrides"])
+    hydra_file = study_dir / ".hydra" / "overrides.yaml"
+    if not hydra_file.is_file():
+        raise ConfigError(
+            f"cannot resume the study in {study_dir}: it has neither {STUDY_FILE} nor .hydra/overrides.yaml, so "
+            "the overrides it was started with are unknown. Start the study again in a new directory."
+        )
+    try:
+        value = yaml.safe_load(hydra_file.read_text(encoding="utf-8"))
+    except (yaml.YAMLError, UnicodeDecodeError) as exc:
+        raise corrupt_file_error(hydra_file, None, f"is not valid YAML ({_one_paragraph(exc)})") from None
+    if not isinstance(value, list) or not all(isinstance(o, str) for o in value):
+        raise corrupt_file_error(hydra_file, None, "is not a list of overrides")
+    return value
+
+
+def check_study_config(study_dir: Path) -> None:
+    """A resume runs under the study's config.yaml, so it must be the one the study began with:
+    an edited one plans other sessions (another order, seed or cohort) beside the ones already run."""
+    path = study_dir / STUDY_FILE
+    original = read_json(path, check=check_study).get("config_sha256") if path.exists() else None
+    config = study_dir / "config.yaml"
+    if original is None or _sha256(config) == original:  # None: a study from before the hash
+        return
+    hydra_copy = study_dir / ".hydra" / "config.yaml"
+    if _sha256(hydra_copy) == original:
+        restore = f"Restore it with `cp {hydra_copy} {config}` (Hydra's copy, identical to the original)"
+    else:  # Hydra keeps its copy unresolved: where the config has interpolations it is no backup
+        restore = "Restore the config.yaml the study began with"
+    what = "it is missing" if not config.exists() else "its content differs"
+    raise CorruptFileError(
+        f"{config} no longer matches the study it belongs to ({what}; {path.name} holds the SHA-256 of the "
+        f"config the study began with, {original[:12]}…). "
+        f"exorun stopped before running anything, so no session ran under the changed config. {restore}, then "
+        "resume again; to run a changed study, start it in a new directory."
+    )
+
+
+def _check_no_strays(study_dir: Path, plan: Sequence[PlannedSession]) -> None:
+    """Every session directory is one the plan runs: others were started under another plan."""
+    sessions = study_dir / "sessions"
+    if not sessions.is_dir():
+        return
+    planned = {_session_dir(study_dir, p).name for p in plan}
+    strays = sorted(d.name for d in sessions.iterdir() if d.is_dir() and d.name not in planned)
+    if strays:
+        listed = ", ".join(strays[:3]) + (f" and {len(strays) - 3} more" if len(strays) > 3 else "")
+        raise RecordError(
+            f"{sessions} holds session directories the study's plan has no place for ({listed}): they were started "
+            f"under another plan (an edited config.yaml or study.json?). exorun stopped before running anything. "
+            f"Restore the study's original config.yaml, or move those directories out of {sessions}, then resume again."
+        )
+
+
+def _finished_summary(study_dir: Path) -> dict[str, Any] | None:
+    """The summary of a finished study; None when it is unfinished, or its summary.json is
+    unreadable (then the resume rewrites it from the sessions, all of which are skipped)."""
+    path = study_dir / "summary.json"
+    if not path.exists():
+        return None
+    summary, _, problem = inspect_json(path)
+    if problem is not None or summary is None or not {"study", "frameworks"} <= summary.keys():
+        return None
+    return summary
+
+
+def _key(override: str) -> str:
+    return override.split("=")[0].lstrip("+~")
+
+
+def _session_dir(study_dir: Path, planned: PlannedSession) -> Path:
+    return study_dir / "sessions" / f"{planned.index:02d}_{planned.participant}_{planned.framework}"
+
+
+def _started(run_dir: Path) -> bool:
+    """The session wrote state of its own (Session resumes from it); config.yaml alone may be half-written."""
+    return (run_dir / "session.json").exists() or (run_dir / "interactions.jsonl").exists()
+
+
+def _one_paragraph(exc: BaseException) -> str:
+    """Hydra's and YAML's multi-line messages as one line, without Hydra's config search path."""
+    text = str(exc).split("Config search path")[0]
+    return " ".join(text.split()).rstrip(".")
+
+
+def _write_atomic(path: Path, data: dict[str, Any] | str) -> None:
+    """A reader sees the old file or the new one, never half of one (summary.json marks a finished study)."""
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text(data if isinstance(data, str) else json.dumps(data, indent=2))
+    os.replace(tmp, path)
+
+
+def _sha256(path: Path) -> str | None:
+    return hashlib.sha256(path.read_bytes()).hexdigest() if path.is_file() else None
+
+
+def _now() -> str:
+    return datetime.now(UTC).isoformat(timespec="seconds")

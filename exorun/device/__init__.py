@@ -1,0 +1,2 @@
+"""The exoskeleton as the session sees it: the `Device` protocol and the real device
+(motors, controller, IMU, rate, limits, clock)."""

@@ -1,0 +1,322 @@
+"""What every file exorun reads back must satisfy, as checks for the strict readers in `jsonl`.
+
+Each check returns the problems of one parsed object (empty when it is valid). Validators
+are compiled once, at import: a sweep job reads a history in every job, so reading must
+stay cheap. The ranges are the documented ones (docs/records.md).
+"""
+
+from __future__ import annotations
+
+import re
+from typing import Any
+
+import jsonschema
+
+from exorun.interpret.schema import TASKS
+from exorun.records.interaction import PARAMS_SCHEMA, RECORD_SCHEMA, record_id
+from exorun.records.jsonl import Check, Problem
+from exorun.safety import HARD_TORQUE_LIMIT_NM, MAX_RATE_HZ
+
+MAX_BASELINE_PITCH_DEG = 45.0  # a resting pelvis tilt beyond this is a mis-mounted IMU, not a posture
+TLX_SCALES = ("mental_demand", "physical_demand", "temporal_demand", "performance", "effort", "frustration")
+MANIFEST_STATUSES = ("RUNNING", "FINISHED", "FAILED", "KILLED")
+# A simulated device clock beyond a day is no lab session; its gait would take hours to replay.
+MAX_DEVICE_CLOCK_S = 86_400.0
+MAX_TORQUE_NM = HARD_TORQUE_LIMIT_NM  # no CAN frame carries more
+SHA256_HEX = re.compile(r"[0-9a-f]{64}")
+
+# Files other than records allow keys beyond the documented ones, so a newer exorun's
+# extra fields never make an older reader refuse the file.
+PROGRESS_SCHEMA: dict[str, Any] = {
+    "type": "object",
+    "required": ["lap", "task_index", "params", "episode"],
+    "properties": {
+        "lap": {"type": "integer", "minimum": 1},
+        "task_index": {"type": "integer", "minimum": 0},
+        "task": {"type": ["string", "null"]},
+        "params": PARAMS_SCHEMA,
+        "episode": {"type": "integer", "minimum": 0},
+        "timestamp": {"type": "string"},
+    },
+}
+
+CALIBRATION_SCHEMA: dict[str, Any] = {
+    "type": "object",
+    "required": ["baseline_pitch_deg", "samples", "duration_s"],
+    "properties": {
+        "baseline_pitch_deg": {
+            "type": "number",
+            "minimum": -MAX_BASELINE_PITCH_DEG,
+            "maximum": MAX_BASELINE_PITCH_DEG,
+        },
+        "samples": {"type": "integer", "minimum": 1},
+        "duration_s": {"type": "number", "exclusiveMinimum": 0},
+        "session_id": {"type": "string"},
+        "timestamp": {"type": "string"},
+    },
+}
+
+SESSION_SCHEMA: dict[str, Any] = {
+    "type": "object",
+    "required": ["session_id", "participant", "framework", "seed"],
+    "properties": {
+        "session_id": {"type": "string", "minLength": 1},
+        "participant": {"type": "string", "minLength": 1},
+        "framework": {"type": "string", "minLength": 1},
+        "seed": {"type": "integer"},
+        "created": {"type": "string"},
+        # SHA-256 of the run's config.yaml when the run began (null: none was written, an
+        # in-process session); a resume refuses a config.yaml that no longer matches it.
+        "config_sha256": {"type": ["string", "null"], "pattern": "^[0-9a-f]{64}$"},
+    },
+}
+
+_SCALE = PARAMS_SCHEMA["properties"]["scale_pct"]
+_DELAY = PARAMS_SCHEMA["properties"]["delay_s"]
+_CLOCK = {"type": "number", "minimum": 0, "maximum": MAX_DEVICE_CLOCK_S}
+# (scale_pct, delay_s) as the ramp stores them: the same envelope as the parameters.
+_RAMP_POINT = {"type": "array", "prefixItems": [_SCALE, _DELAY], "minItems": 2, "maxItems": 2}
+_MAX_TICKS = int(MAX_DEVICE_CLOCK_S * MAX_RATE_HZ)
+_COUNT = {"type": "integer", "minimum": 0, "maximum": _MAX_TICKS}
+# What `exorun.device.exo` refuses within its envelope: its clamp's rounding, no more.
+_ENVELOPE_SLACK = 1e-6
+
+# One line of device.jsonl. A resume writes these values into the device directly, so they
+# are held to the parameter envelope here, before anything reads them. hardware=sim stores
+# only the parameters; hardware=mock also the clock, the ramp and the gait (all or none).
+DEVICE_CHECKPOINT_SCHEMA: dict[str, Any] = {
+    "type": "object",
+    "required": ["at", "device"],
+    "properties": {
+        "at": {"type": "string", "pattern": "^(start|L[1-9][0-9]*/T[0-9]+/(I[1-9][0-9]*|end))$"},
+        "device": {
+            "type": "object",
+            "required": ["params"],
+            "properties": {
+                "params": PARAMS_SCHEMA,
+                "t_s": _CLOCK,
+                "ramp": {
+                    "type": "object",
+                    "required": ["start", "target", "t0_s"],
+                    "properties": {"start": _RAMP_POINT, "target": _RAMP_POINT, "t0_s": _CLOCK},
+                },
+                "walked": {
+                    "type": "array",
+                    "items": {
+                        "type": "array",
+                        "prefixItems": [
+                            {"enum": list(TASKS)},
+                            {"type": "integer", "minimum": 0, "maximum": _MAX_TICKS},
+                        ],
+                        "minItems": 2,
+                        "maxItems": 2,
+                    },
+                },
+                # The control loop's counters so far (hardware=mock; optional: older runs lack them),
+                # added into the resumed process's so the summary counts the whole run.
+                "stats": {
+                    "type": "object",
+                    "required": ["ticks", "missed_deadlines", "max_abs_torque_nm", "faults"],
+                    "properties": {
+                        "ticks": _COUNT,
+                        "missed_deadlines": _COUNT,
+                        "max_abs_torque_nm": {"type": "number", "minimum": 0, "maximum": MAX_TORQUE_NM},
+                        "faults": {"type": "array", "items": {"type": "string"}},
+                    },
+                },
+            },
+            "dependentRequired": {
+                "t_s": ["ramp", "walked"],
+                "ramp": ["t_s", "walked"],
+                "walked": ["t_s", "ramp"],
+            },
+        },
+    },
+}
+
+# One line of episodes.jsonl. A resumed episode opens `frame`, so it must name a PNG the
+# session wrote under the run's frames/ (the session still checks where it resolves to).
+EPISODE_SCHEMA: dict[str, Any] = {
+    "type": "object",
+    "required": ["lap", "task_index", "episode", "pitch_rel_deg", "frame", "frame_source", "recaptured"],
+    "properties": {
+        "lap": {"type": "integer", "minimum": 1},
+        "task_index": {"type": "integer", "minimum": 0},
+        "task": {"enum": list(TASKS)},
+        "episode": {"type": "integer", "minimum": 1},
+        "pitch_rel_deg": {"type": "number", "minimum": -180, "maximum": 180},
+        "frame": {"type": ["string", "null"], "pattern": "^frames/[A-Za-z0-9_-]+[.]png$"},
+        "frame_source": {"type": ["string", "null"]},
+        "recaptured": {"type": "boolean"},
+        "device_t_s": {"type": ["number", "null"], "minimum": 0, "maximum": MAX_DEVICE_CLOCK_S},
+        "timestamp": {"type": "string"},
+    },
+}
+
+_TLX_SCORE = {"type": "number", "minimum": 0, "maximum": 100}
+QUESTIONNAIRE_SCHEMA: dict[str, Any] = {
+    "type": "object",
+    "required": [*TLX_SCALES, "raw_tlx"],
+    "properties": {**{k: _TLX_SCORE for k in TLX_SCALES}, "raw_tlx": _TLX_SCORE},
+}
+
+MANIFEST_SCHEMA: dict[str, Any] = {
+    "type": "object",
+    "required": ["uri", "experiment", "run_name", "tags", "launch_dir", "status"],
+    "properties": {
+        "uri": {"type": "string"},
+        "experiment": {"type": "string"},
+        "run_name": {"type": "string"},
+        "tags": {"type": "object"},
+        "launch_dir": {"type": "string"},
+        "status": {"enum": list(MANIFEST_STATUSES)},
+    },
+}
+
+_RECORD = jsonschema.Draft202012Validator(RECORD_SCHEMA)
+_PROGRESS = jsonschema.Draft202012Validator(PROGRESS_SCHEMA)
+_CALIBRATION = jsonschema.Draft202012Validator(CALIBRATION_SCHEMA)
+_SESSION = jsonschema.Draft202012Validator(SESSION_SCHEMA)
+_QUESTIONNAIRE = jsonschema.Draft202012Validator(QUESTIONNAIRE_SCHEMA)
+_MANIFEST = jsonschema.Draft202012Validator(MANIFEST_SCHEMA)
+_DEVICE_CHECKPOINT = jsonschema.Draft202012Validator(DEVICE_CHECKPOINT_SCHEMA)
+_EPISODE = jsonschema.Draft202012Validator(EPISODE_SCHEMA)
+
+
+def _schema_problems(validator: jsonschema.Draft202012Validator, value: Any) -> list[Problem]:
+    errors = sorted(validator.iter_errors(value), key=lambda e: [str(p) for p in e.absolute_path])
+    return [Problem("/".join(map(str, e.absolute_path)), e.message) for e in errors]
+
+
+def _schema_check(validator: jsonschema.Draft202012Validator) -> Check:
+    """A check that is the schema alone."""
+    return lambda value: _schema_problems(validator, value)
+
+
+check_progress = _schema_check(_PROGRESS)
+check_calibration = _schema_check(_CALIBRATION)
+check_session = _schema_check(_SESSION)
+check_questionnaire = _schema_check(_QUESTIONNAIRE)
+check_manifest = _schema_check(_MANIFEST)
+
+
+def check_record(record: dict[str, Any]) -> list[Problem]:
+    """An interaction record (`interactions.jsonl`, `history.jsonl`): the schema, then what it cannot say."""
+    problems = _schema_problems(_RECORD, record)
+    if problems:
+        return problems
+    expected_id = record_id(record["session_id"], record["lap"], record["task_index"], record["iteration"])
+    if record["record_id"] != expected_id:
+        # Deduplication on resume trusts the id, so an id that lies would drop or double records.
+        problems.append(Problem("record_id", f"{record['record_id']!r} does not match its fields ({expected_id!r})"))
+    expected_reward = (record["likert"] - 4) / 3.0  # exorun.frameworks.base.likert_reward
+    if abs(record["reward"] - expected_reward) > 1e-9:
+        problems.append(Problem("reward", f"{record['reward']} is not (likert − 4) / 3 = {expected_reward:.6g}"))
+    return problems
+
+
+def check_study(meta: dict[str, Any]) -> list[Problem]:
+    """`study.json`: the overrides a study was started with (a resume runs exactly those)."""
+    overrides = meta.get("overrides")
+    if not isinstance(overrides, list) or not all(isinstance(o, str) for o in overrides):
+        return [Problem("overrides", f"{overrides!r} is not a list of override strings")]
+    # SHA-256 of the study's config.yaml when it began (absent: a study from before the hash).
+    digest = meta.get("config_sha256")
+    if digest is not None and not (isinstance(digest, str) and SHA256_HEX.fullmatch(digest)):
+        return [Problem("config_sha256", f"{digest!r} is not 64 hex digits")]
+    return []
+
+
+def check_device_checkpoint(
+    line: dict[str, Any],
+    rate_hz: float = MAX_RATE_HZ,
+    scale_max_pct: float = _SCALE["maximum"],
+    delay_max_s: float = _DELAY["maximum"],
+) -> list[Problem]:
+    """A device checkpoint (`device.jsonl`): the schema, then what it cannot say about the numbers.
+
+    The defaults are the widest any run allows; exorun-doctor passes the run's own
+    `hardware.rate_hz`, `scale_max_pct` and `delay_max_s`, so it flags exactly the lines that
+    run's device refuses (`ExoDevice.restore`), which a session cannot resume from."""
+    problems = _schema_problems(_DEVICE_CHECKPOINT, line)
+    if problems:
+        return problems
+    device = line["device"]
+    stats = device.get("stats")
+    if stats is not None:
+        for key in ("ticks", "missed_deadlines"):
+            if not isinstance(stats[key], int):  # JSON Schema counts 2.0 as an integer; a count is not
+                problems.append(Problem(f"device/stats/{key}", f"{stats[key]!r} is not a whole number"))
+        if not problems and stats["missed_deadlines"] > stats["ticks"]:
+            problems.append(Problem("device/stats/missed_deadlines", f"is more than the {stats['ticks']} ticks"))
+    points = {"device/params": (device["params"]["scale_pct"], device["params"]["delay_s"])}
+    if "ramp" in device:
+        points |= {f"device/ramp/{k}": tuple(device["ramp"][k]) for k in ("start", "target")}
+    for at, (scale, delay) in points.items():
+        for key, value, most in (("scale_pct", scale, scale_max_pct), ("delay_s", delay, delay_max_s)):
+            if value > most + _ENVELOPE_SLACK:
+                problems.append(Problem(at, f"{key} {value} is beyond the run's limit {most}"))
+    if problems or "t_s" not in device:
+        return problems
+    t_s = device["t_s"]
+    if device["ramp"]["t0_s"] > t_s:
+        problems.append(Problem("device/ramp/t0_s", f"{device['ramp']['t0_s']} is after the clock t_s = {t_s}"))
+    for i, (_, ticks) in enumerate(device["walked"]):
+        if not isinstance(ticks, int):  # JSON Schema counts 2.0 as an integer; a tick count is not
+            problems.append(Problem(f"device/walked/{i}/1", f"{ticks!r} is not a whole number of ticks"))
+    if problems:
+        return problems
+    # Each walked tick advanced the clock by 1 / rate_hz: more ticks than the clock allows at that
+    # rate is a gait the device never walked (and replaying it could take hours). The same
+    # expression as the device's, so the two agree to the last tick.
+    walked = sum(ticks for _, ticks in device["walked"])
+    allowed = t_s * rate_hz + len(device["walked"])
+    if walked > allowed:
+        problems.append(
+            Problem("device/walked", f"{walked} ticks walked is more than t_s = {t_s} s allows at {rate_hz:g} Hz")
+        )
+    if stats is not None and stats["ticks"] > allowed:
+        problems.append(
+            Problem("device/stats/ticks", f"{stats['ticks']} ticks is more than t_s = {t_s} s allows at {rate_hz:g} Hz")
+        )
+    return problems
+
+
+def check_episode(entry: dict[str, Any]) -> list[Problem]:
+    """An episode's captured context (`episodes.jsonl`)."""
+    problems = _schema_problems(_EPISODE, entry)
+    if not problems and entry["frame"] is not None and entry["frame_source"] is None:
+        problems.append(Problem("frame_source", "is null, but a frame is named"))
+    return problems
+
+
+def check_oracle(line: dict[str, Any]) -> list[Problem]:
+    """A line of a study's `oracle.jsonl`: the record it scores and the Likert points it lost (>= 0)."""
+    problems = []
+    if not isinstance(line.get("record_id"), str) or not line["record_id"]:
+        problems.append(Problem("record_id", f"{line.get('record_id')!r} is not a record id (a non-empty string)"))
+    regret = line.get("regret")
+    if isinstance(regret, bool) or not isinstance(regret, int | float) or regret < 0:
+        problems.append(Problem("regret", f"{regret!r} is not a number >= 0"))
+    return problems
+
+
+# Every file exorun writes and may read back, by name, with its check (None: any JSON object).
+JSONL_CHECKS: dict[str, Check | None] = {
+    "interactions.jsonl": check_record,
+    "history.jsonl": check_record,
+    "progress.jsonl": check_progress,
+    "events.jsonl": None,
+    "episodes.jsonl": check_episode,
+    "device.jsonl": check_device_checkpoint,
+    "questionnaires.jsonl": check_questionnaire,
+    "oracle.jsonl": check_oracle,
+}
+JSON_CHECKS: dict[str, Check | None] = {
+    "calibration.json": check_calibration,
+    "session.json": check_session,
+    "study.json": check_study,
+    "summary.json": None,
+    "mlflow.json": check_manifest,
+    "questionnaire.json": check_questionnaire,
+}

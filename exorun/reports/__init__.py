@@ -1,0 +1,1 @@
+"""Study summaries, tables, figures and the Markdown report, from records and summaries."""

@@ -1,0 +1,114 @@
+"""The study report (Markdown): main table, the thesis beside the simulation, significance."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+ROWS = (
+    ("episodes", "episodes", "{:.0f}", 1),
+    ("one_shot_rate", "one-shot", "{:.0f} %", 100),
+    ("no_improvement_rate", "no improvement", "{:.0f} %", 100),
+    ("mean_terminal_likert", "terminal Likert", "{:.2f}", 1),
+    ("mean_within_episode_gain", "within-episode gain", "{:+.2f}", 1),
+    ("iterations_to_satisfaction", "iterations to satisfaction", "{:.2f}", 1),
+    ("freeze_rate", "freeze rate", "{:.1f} %", 100),
+    ("exploration_breadth", "exploration breadth", "{:.1f}", 1),
+    ("regret", "regret (simulator)", "{:.2f}", 1),
+)
+
+
+def _cell(entry: Mapping[str, Any], key: str, pattern: str, scale: float) -> str:
+    value = entry.get(key)
+    if value is None:
+        return "—"
+    text = pattern.format(value * scale)
+    ci = entry.get("ci95", {}).get(key)
+    if ci is not None and key != "episodes":
+        text += f" [{pattern.format(ci[0] * scale).replace(' %', '')}, {pattern.format(ci[1] * scale)}]"
+    return text
+
+
+def render_report(summary: Mapping[str, Any], meta: Mapping[str, Any], figures: Sequence[str]) -> str:
+    fws = list(summary["frameworks"])
+    laps = sorted(k for k in summary["frameworks"][fws[0]] if k.startswith("lap_"))
+    lines = [
+        f"# Study report — {meta['name']}",
+        "",
+        f"**Simulated participants (synthetic data)**: {', '.join(summary['participants'])}. "
+        f"Frameworks {', '.join(f.upper() for f in fws)}; {len(laps)} laps of the {meta['track']} track; "
+        f"seed {meta['seed']}; {meta['sessions']} sessions; order {meta['order']}. "
+        "Values are means pooled over participants with 95 % participant-bootstrap CIs "
+        f"({meta['resamples']} resamples) in brackets. Definitions: exorun/metrics/episodes.py; regret = "
+        "Likert points the terminal setting loses against the simulator's hidden preference, "
+        "computed after the fact.",
+        "",
+        "## Per framework and lap",
+        "",
+        "| metric | " + " | ".join(f"{fw.upper()} {lap.replace('_', ' ')}" for fw in fws for lap in laps) + " |",
+        "|---|" + "---|" * (len(fws) * len(laps)),
+    ]
+    for key, label, pattern, scale in ROWS:
+        cells = [_cell(summary["frameworks"][fw][lap], key, pattern, scale) for fw in fws for lap in laps]
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    lines += [
+        "",
+        "## Simulation beside the thesis (F3)",
+        "",
+        "The thesis column is the pilot's **reported** result (n = 3 people), not a simulation.",
+        "",
+        "| metric | thesis lap 1 | simulated lap 1 | thesis lap 2 | simulated lap 2 |",
+        "|---|---|---|---|---|",
+    ]
+    reported = summary["thesis_reported"]["f3"]
+    if "f3" in summary["frameworks"] and len(laps) >= 2:
+        sim = summary["frameworks"]["f3"]
+        for key, label, pattern, scale in ROWS[1:5]:
+            thesis_1 = pattern.format(reported["lap_1"][key] * scale)
+            thesis_2 = pattern.format(reported["lap_2"][key] * scale)
+            sim_1 = _cell(sim["lap_1"], key, pattern, scale)
+            sim_2 = _cell(sim[laps[-1]], key, pattern, scale)
+            lines.append(f"| {label} | {thesis_1} | {sim_1} | {thesis_2} | {sim_2} |")
+    if "f1" in summary["frameworks"]:
+        f1 = summary["frameworks"]["f1"]["all"]
+        lines += [
+            "",
+            f"F1 freeze rate: thesis {reported_freeze(summary):.1f} % · simulated "
+            f"{_cell(f1, 'freeze_rate', '{:.1f} %', 100)} with interpreter `{meta.get('model', 'rules')}`"
+            + (
+                " (the offline rules freeze only at a range end; model=noisy_rules injects the VLM's freezes)."
+                if meta.get("model", "rules") == "rules"
+                else "."
+            ),
+        ]
+    lines += [
+        "",
+        "## Does the last lap beat the first?",
+        "",
+        "Paired participant bootstrap of (last lap − lap 1); *significant* when the 95 % CI excludes 0.",
+        "",
+        "| framework | Δ one-shot | Δ terminal Likert | Δ no-improvement |",
+        "|---|---|---|---|",
+    ]
+    for name, comp in summary["comparisons"].items():
+        cells = []
+        for key, scale, pattern in (
+            ("one_shot_rate", 100, "{:+.0f} %"),
+            ("mean_terminal_likert", 1, "{:+.2f}"),
+            ("no_improvement_rate", 100, "{:+.0f} %"),
+        ):
+            c = comp[key]
+            if c["difference"] is None:
+                cells.append("—")
+                continue
+            text = pattern.format(c["difference"] * scale)
+            if c["ci95"]:
+                text += f" [{pattern.format(c['ci95'][0] * scale)}, {pattern.format(c['ci95'][1] * scale)}]"
+            cells.append(text + (" **significant**" if c["significant"] else ""))
+        lines.append(f"| {name.split('_')[0].upper()} | " + " | ".join(cells) + " |")
+    lines += ["", "## Figures", ""] + [f"![{f}]({f})" for f in figures] + [""]
+    return "\n".join(lines)
+
+
+def reported_freeze(summary: Mapping[str, Any]) -> float:
+    return summary["thesis_reported"]["f1"]["all"]["freeze_rate"] * 100

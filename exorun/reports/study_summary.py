@@ -1,0 +1,165 @@
+"""A study's numbers: per framework × lap metrics with participant-bootstrap 95 % CIs,
+recomputed from the sessions' interactions.jsonl (and, in simulation, the oracle file)."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+from exorun.metrics.episodes import SATISFIED, Episode, episode_metrics
+from exorun.metrics.stats import cluster_bootstrap_ci, paired_difference_ci
+
+# Thesis ch. 5 (F3, lap 1 → lap 2, n = 3) and §6.1 (F1 freeze rate). Reported, not simulated.
+THESIS_REPORTED: dict[str, dict[str, dict[str, float]]] = {
+    "f3": {
+        "lap_1": {
+            "one_shot_rate": 0.15,
+            "no_improvement_rate": 0.31,
+            "mean_terminal_likert": 5.15,
+            "mean_within_episode_gain": 3.71,
+        },
+        "lap_2": {
+            "one_shot_rate": 0.56,
+            "no_improvement_rate": 0.0,
+            "mean_terminal_likert": 5.67,
+            "mean_within_episode_gain": 2.75,
+        },
+    },
+    "f1": {"all": {"freeze_rate": 0.138}},
+}
+
+
+@dataclass(frozen=True)
+class EpisodeRow:
+    participant: str
+    framework: str
+    lap: int
+    task: str
+    ratings: tuple[int, ...]
+    freezes: int
+    freeze_known: bool
+    params: tuple[tuple[float, float], ...]
+    terminal_params: tuple[float, float]
+    terminal_regret: float | None
+
+    @property
+    def episode(self) -> Episode:
+        return Episode(self.lap, self.task, self.ratings)
+
+
+def episode_rows(records: Iterable[dict[str, Any]], regret: dict[str, float] | None = None) -> list[EpisodeRow]:
+    grouped: dict[tuple, list[dict[str, Any]]] = {}
+    for r in records:
+        grouped.setdefault((r["session_id"], r["lap"], r["task_index"], r["episode"]), []).append(r)
+    rows = []
+    for key in sorted(grouped):
+        recs = sorted(grouped[key], key=lambda r: r["iteration"])
+        last = recs[-1]
+        freeze_flags = [r["decision"].get("freeze") for r in recs]
+        rows.append(
+            EpisodeRow(
+                participant=last["participant"],
+                framework=last["framework"],
+                lap=last["lap"],
+                task=last["task"],
+                ratings=tuple(int(r["likert"]) for r in recs),
+                freezes=sum(bool(f) for f in freeze_flags),
+                freeze_known=any(f is not None for f in freeze_flags),
+                params=tuple((r["params_after"]["scale_pct"], r["params_after"]["delay_s"]) for r in recs),
+                terminal_params=(last["params_after"]["scale_pct"], last["params_after"]["delay_s"]),
+                terminal_regret=None if regret is None else regret.get(last["record_id"]),
+            )
+        )
+    return rows
+
+
+def _mean(values: Sequence[float]) -> float | None:
+    return sum(values) / len(values) if values else None
+
+
+def _iterations_to_satisfaction(rows: list[EpisodeRow]) -> float | None:
+    return _mean([len(r.ratings) for r in rows if r.ratings[-1] >= SATISFIED])
+
+
+def _freeze_rate(rows: list[EpisodeRow]) -> float | None:
+    known = [r for r in rows if r.freeze_known]
+    n = sum(len(r.ratings) for r in known)
+    return sum(r.freezes for r in known) / n if n else None
+
+
+def _exploration_breadth(rows: list[EpisodeRow]) -> float | None:
+    """Distinct (scale, delay) settings proposed per participant (low = anchoring)."""
+    people = {r.participant for r in rows}
+    distinct = {(r.participant, p) for r in rows for p in r.params}
+    return len(distinct) / len(people) if people else None
+
+
+def _regret(rows: list[EpisodeRow]) -> float | None:
+    return _mean([r.terminal_regret for r in rows if r.terminal_regret is not None])
+
+
+def _metric(name: str) -> Callable[[list[EpisodeRow]], float | None]:
+    return lambda rows: episode_metrics([r.episode for r in rows])[name]  # type: ignore[return-value]
+
+
+STATISTICS: dict[str, Callable[[list[EpisodeRow]], float | None]] = {
+    "episodes": lambda rows: float(len(rows)),
+    "one_shot_rate": _metric("one_shot_rate"),
+    "no_improvement_rate": _metric("no_improvement_rate"),
+    "mean_terminal_likert": _metric("mean_terminal_likert"),
+    "mean_within_episode_gain": _metric("mean_within_episode_gain"),
+    "iterations_to_satisfaction": _iterations_to_satisfaction,
+    "freeze_rate": _freeze_rate,
+    "exploration_breadth": _exploration_breadth,
+    "regret": _regret,
+}
+
+
+def summarize(
+    rows: list[EpisodeRow], frameworks: Sequence[str], laps: int, resamples: int = 2000, seed: int = 0
+) -> dict[str, Any]:
+    out: dict[str, Any] = {"frameworks": {}, "comparisons": {}}
+    people = sorted({r.participant for r in rows})
+    for fw in frameworks:
+        per_lap: dict[str, Any] = {}
+        for lap in [*range(1, laps + 1), None]:
+            subset = [r for r in rows if r.framework == fw and (lap is None or r.lap == lap)]
+            clusters = [[r for r in subset if r.participant == p] for p in people]
+            values, cis = {}, {}
+            for name, stat in STATISTICS.items():
+                est, lo, hi = cluster_bootstrap_ci(clusters, stat, resamples, seed)
+                values[name] = est
+                cis[name] = None if lo is None else [lo, hi]
+            values["episodes"] = len(subset)
+            per_lap["all" if lap is None else f"lap_{lap}"] = {**values, "ci95": cis}
+        out["frameworks"][fw] = per_lap
+        if laps >= 2:
+            pairs = [
+                (
+                    [r for r in rows if r.framework == fw and r.participant == p and r.lap == 1],
+                    [r for r in rows if r.framework == fw and r.participant == p and r.lap == laps],
+                )
+                for p in people
+            ]
+            comp = {}
+            for name in ("one_shot_rate", "mean_terminal_likert", "no_improvement_rate"):
+                est, lo, hi = paired_difference_ci(pairs, STATISTICS[name], resamples, seed)
+                comp[name] = {
+                    "difference": est,
+                    "ci95": None if lo is None else [lo, hi],
+                    "significant": lo is not None and (lo > 0 or hi < 0),
+                }
+            out["comparisons"][f"{fw}_lap{laps}_minus_lap1"] = comp
+    out["participants"] = people
+    out["thesis_reported"] = THESIS_REPORTED
+    return out
+
+
+def settled_params(rows: list[EpisodeRow], framework: str) -> dict[tuple[str, str], tuple[float, float]]:
+    """Last terminal (scale, delay) per participant and task — thesis Fig 5.3."""
+    out: dict[tuple[str, str], tuple[float, float]] = {}
+    for r in rows:
+        if r.framework == framework:
+            out[(r.participant, r.task)] = r.terminal_params
+    return out

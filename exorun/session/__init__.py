@@ -1,0 +1,1 @@
+"""The session state machine and what one step of it does."""
