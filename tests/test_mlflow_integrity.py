@@ -19,7 +19,8 @@ from mlflow import MlflowClient
 from omegaconf import OmegaConf
 
 from exorun.records.jsonl import read_jsonl
-from exorun.tracking.mlflow_tracker import KILL_AT_ENV, KILL_POINTS, flatten, stuck_migration
+from exorun.tracking.manifest import KILL_AT_ENV, KILL_POINTS
+from exorun.tracking.mlflow_tracker import flatten, stuck_migration
 from tests.conftest import exorun_cmd
 
 ITERATION_METRICS = ("likert", "reward", "scale_pct", "delay_s", "interpreter_latency_s")

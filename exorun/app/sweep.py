@@ -11,32 +11,27 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import yaml
 from hydra.experimental.callback import Callback
 from omegaconf import DictConfig
 from rich.console import Console
 from rich.table import Table
 
-METRICS = (
-    ("lap_1", "one_shot_rate", "one-shot L1", 100),
-    ("lap_last", "one_shot_rate", "one-shot Lₙ", 100),
-    ("lap_last", "no_improvement_rate", "no-improve Lₙ", 100),
-    ("lap_1", "mean_terminal_likert", "end Likert L1", 1),
-    ("lap_last", "mean_terminal_likert", "end Likert Lₙ", 1),
-    ("lap_last", "mean_iterations", "iters/ep Lₙ", 1),
+from exorun.metrics.labels import METRICS as CATALOGUE
+from exorun.metrics.labels import short
+from exorun.metrics.stats import bootstrap_mean_ci
+
+METRICS = tuple(
+    (lap, key, f"{short(key)} {'L1' if lap == 'lap_1' else 'Lₙ'}", 100 if CATALOGUE[key].rate else 1)
+    for lap, key in (
+        ("lap_1", "one_shot_rate"),
+        ("lap_last", "one_shot_rate"),
+        ("lap_last", "no_improvement_rate"),
+        ("lap_1", "mean_terminal_likert"),
+        ("lap_last", "mean_terminal_likert"),
+        ("lap_last", "mean_iterations"),
+    )
 )
-
-
-def _ci(values: Sequence[float], seed: int = 0, resamples: int = 2000) -> tuple[float, float | None, float | None]:
-    arr = np.asarray(values, dtype=float)
-    mean = float(arr.mean())
-    if len(arr) < 2:
-        return mean, None, None
-    rng = np.random.default_rng(seed)
-    boots = arr[rng.integers(0, len(arr), (resamples, len(arr)))].mean(axis=1)
-    lo, hi = np.percentile(boots, [2.5, 97.5])
-    return mean, float(lo), float(hi)
 
 
 def collect_jobs(sweep_dir: Path, skipped: list[dict[str, str]] | None = None) -> list[dict[str, Any]]:
@@ -146,7 +141,9 @@ def summarize_sweep(sweep_dir: Path) -> dict[str, Any]:
                 )
                 if lap[metric] is not None:
                     values.append(lap[metric])
-            row["metrics"][label] = None if not values else dict(zip(("mean", "lo", "hi"), _ci(values), strict=True))
+            row["metrics"][label] = (
+                None if not values else dict(zip(("mean", "lo", "hi"), bootstrap_mean_ci(values), strict=True))
+            )
         rows.append(row)
     out = {"sweep_dir": str(sweep_dir), "jobs": len(jobs), "fixed": fixed, "configurations": rows, "skipped": skipped}
     (sweep_dir / "sweep_summary.json").write_text(json.dumps(out, indent=2))

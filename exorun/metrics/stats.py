@@ -57,3 +57,18 @@ def paired_difference_ci(
     values = [v for _ in range(resamples) if (v := diff(rng.integers(0, len(pairs), len(pairs)))) is not None]
     lo, hi = np.percentile(values, [2.5, 97.5])
     return estimate, float(lo), float(hi)
+
+
+def bootstrap_mean_ci(
+    values: Sequence[float], seed: int = 0, resamples: int = 2000
+) -> tuple[float, float | None, float | None]:
+    """(mean, low, high) of the 95 % percentile bootstrap of independent values (e.g. one
+    summary per seed of a sweep); no interval from fewer than two."""
+    arr = np.asarray(values, dtype=float)
+    mean = float(arr.mean())
+    if len(arr) < 2:
+        return mean, None, None
+    rng = np.random.default_rng(seed)
+    boots = arr[rng.integers(0, len(arr), (resamples, len(arr)))].mean(axis=1)
+    lo, hi = np.percentile(boots, [2.5, 97.5])
+    return mean, float(lo), float(hi)

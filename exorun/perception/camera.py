@@ -17,8 +17,6 @@ from typing import Protocol
 import numpy as np
 
 from exorun.errors import ConfigError
-from exorun.sim.render import render_scene
-from exorun.sim.world import SimWorld
 from exorun.types import Frame
 
 IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png")

@@ -320,3 +320,10 @@ JSON_CHECKS: dict[str, Check | None] = {
     "mlflow.json": check_manifest,
     "questionnaire.json": check_questionnaire,
 }
+
+
+def validate_record(record: dict[str, Any]) -> None:
+    """ValueError listing what is wrong with a record (the schema and its consistency rules)."""
+    problems = check_record(record)
+    if problems:
+        raise ValueError("record violates the schema: " + "; ".join(map(str, problems)))

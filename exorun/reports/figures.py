@@ -11,6 +11,7 @@ import matplotlib
 matplotlib.use("Agg")  # files only, no display
 import matplotlib.pyplot as plt
 
+from exorun.metrics.labels import METRICS, long
 from exorun.reports.study_summary import EpisodeRow, settled_params
 
 TASK_MARKERS = {
@@ -99,10 +100,8 @@ def fig_settled(
 
 def fig_comparison(summary, frameworks, path: Path) -> Path:
     metrics = [
-        ("mean_terminal_likert", "terminal Likert", 1),
-        ("one_shot_rate", "one-shot %", 100),
-        ("regret", "regret (Likert pts lost)", 1),
-        ("iterations_to_satisfaction", "iterations to satisfaction", 1),
+        (key, long(key) + (" %" if METRICS[key].rate else ""), 100 if METRICS[key].rate else 1)
+        for key in ("mean_terminal_likert", "one_shot_rate", "regret", "iterations_to_satisfaction")
     ]
     fig, axes = plt.subplots(1, len(metrics), figsize=(14, 3.8))
     for ax, (metric, label, scale) in zip(axes, metrics, strict=True):

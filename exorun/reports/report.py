@@ -5,17 +5,25 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-ROWS = (
-    ("episodes", "episodes", "{:.0f}", 1),
-    ("one_shot_rate", "one-shot", "{:.0f} %", 100),
-    ("no_improvement_rate", "no improvement", "{:.0f} %", 100),
-    ("mean_terminal_likert", "terminal Likert", "{:.2f}", 1),
-    ("mean_within_episode_gain", "within-episode gain", "{:+.2f}", 1),
-    ("iterations_to_satisfaction", "iterations to satisfaction", "{:.2f}", 1),
-    ("freeze_rate", "freeze rate", "{:.1f} %", 100),
-    ("exploration_breadth", "exploration breadth", "{:.1f}", 1),
-    ("regret", "regret (simulator)", "{:.2f}", 1),
+from exorun.metrics.labels import METRICS, long
+
+ROWS = tuple(
+    (key, long(key), pattern, 100 if METRICS[key].rate else 1)
+    for key, pattern in (
+        ("episodes", "{:.0f}"),
+        ("one_shot_rate", "{:.0f} %"),
+        ("no_improvement_rate", "{:.0f} %"),
+        ("mean_terminal_likert", "{:.2f}"),
+        ("mean_within_episode_gain", "{:+.2f}"),
+        ("iterations_to_satisfaction", "{:.2f}"),
+        ("freeze_rate", "{:.1f} %"),
+        ("exploration_breadth", "{:.1f}"),
+        ("regret", "{:.2f}"),
+    )
 )
+
+# The last-lap-minus-first comparisons the report tabulates, with their format.
+DELTAS = {"one_shot_rate": "{:+.0f} %", "mean_terminal_likert": "{:+.2f}", "no_improvement_rate": "{:+.0f} %"}
 
 
 def _cell(entry: Mapping[str, Any], key: str, pattern: str, scale: float) -> str:
@@ -87,16 +95,13 @@ def render_report(summary: Mapping[str, Any], meta: Mapping[str, Any], figures: 
         "",
         "Paired participant bootstrap of (last lap − lap 1); *significant* when the 95 % CI excludes 0.",
         "",
-        "| framework | Δ one-shot | Δ terminal Likert | Δ no-improvement |",
+        "| framework | " + " | ".join(f"Δ {long(k)}" for k in DELTAS) + " |",
         "|---|---|---|---|",
     ]
     for name, comp in summary["comparisons"].items():
         cells = []
-        for key, scale, pattern in (
-            ("one_shot_rate", 100, "{:+.0f} %"),
-            ("mean_terminal_likert", 1, "{:+.2f}"),
-            ("no_improvement_rate", 100, "{:+.0f} %"),
-        ):
+        for key, pattern in DELTAS.items():
+            scale = 100 if METRICS[key].rate else 1
             c = comp[key]
             if c["difference"] is None:
                 cells.append("—")

@@ -7,13 +7,18 @@ from typing import Any
 
 from rich.table import Table
 
-COLUMNS = (
-    ("episodes", "episodes", "{:d}"),
-    ("one_shot_rate", "one-shot", "{:.0%}"),
-    ("no_improvement_rate", "no-improve", "{:.0%}"),
-    ("mean_terminal_likert", "end Likert", "{:.2f}"),
-    ("mean_within_episode_gain", "gain", "{:+.2f}"),
-    ("mean_iterations", "iters/ep", "{:.2f}"),
+from exorun.metrics.labels import caption, short
+
+COLUMNS = tuple(
+    (key, short(key), pattern)
+    for key, pattern in (
+        ("episodes", "{:d}"),
+        ("one_shot_rate", "{:.0%}"),
+        ("no_improvement_rate", "{:.0%}"),
+        ("mean_terminal_likert", "{:.2f}"),
+        ("mean_within_episode_gain", "{:+.2f}"),
+        ("mean_iterations", "{:.2f}"),
+    )
 )
 
 
@@ -28,8 +33,5 @@ def lap_table(summary: Mapping[str, Any], title: str) -> Table:
         table.add_column(header, justify="right")
     for lap, metrics in summary["laps"].items():
         table.add_row(lap.removeprefix("lap_"), *(fmt(metrics[k], p) for k, _, p in COLUMNS))
-    table.caption = (
-        "one-shot: first rating ≥ 5 · no-improve: not one-shot and last ≤ first · "
-        "gain: last − first over loop-engaged episodes"
-    )
+    table.caption = caption(*(key for key, _, _ in COLUMNS))
     return table
