@@ -62,3 +62,36 @@ def test_the_project_stands_alone():
         text = path.read_text(encoding="utf-8", errors="replace")
         for word in outside:
             assert word not in text, f"{path.relative_to(repo)} refers to {word}"
+
+
+# Dotted names that are not Python paths: Hydra resolvers, the packaged config, a lock file's name.
+NOT_MODULES = {"exorun.conf", "exorun.lock", "exorun.run_dir", "exorun.run_name", "exorun.hydra_subdir"}
+
+
+def test_every_python_path_the_docs_name_exists():
+    """README, docs, configs and docstrings name modules and classes by dotted path; each one
+    must still import after a file moves (a stale path is the first thing a newcomer trips on)."""
+    import importlib
+
+    repo = Path(__file__).resolve().parent.parent
+    files = [*repo.glob("*.md"), *repo.glob("docs/*.md"), *repo.rglob("conf/**/*.yaml"), *repo.rglob("exorun/**/*.py")]
+    stale = []
+    for path in files:
+        for name in set(re.findall(r"\bexorun(?:\.[A-Za-z_]\w*)+", path.read_text())):
+            if name in NOT_MODULES or any(name.startswith(n + ".") for n in NOT_MODULES):
+                continue
+            parts = name.split(".")
+            for cut in range(len(parts), 0, -1):  # the longest importable prefix, then attributes
+                try:
+                    obj = importlib.import_module(".".join(parts[:cut]))
+                except ImportError:
+                    continue
+                try:
+                    for attr in parts[cut:]:
+                        obj = getattr(obj, attr)
+                except AttributeError:
+                    stale.append(f"{path.relative_to(repo)}: {name}")
+                break
+            else:
+                stale.append(f"{path.relative_to(repo)}: {name}")
+    assert not stale, "names that no longer exist:\n" + "\n".join(sorted(stale))
