@@ -21,7 +21,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from hydra import compose, initialize_config_dir
 
 import exorun.app.cli  # noqa: F401  (resolvers)
-from exorun.app.devices import build_exo, weights_path
+from exorun.app.devices import build_device, weights_path
 from exorun.app.factory import build_world
 from exorun.control.tcn import StreamingTCN, load_tcn
 from exorun.types import Params
@@ -80,7 +80,7 @@ def loop_bench() -> None:
                 ],
             )
             world = build_world(cfg)
-            dev = build_exo(cfg, world, Path("/tmp"))
+            dev = build_device(cfg, world, Path("/tmp"))  # the real device on the simulated rig
             with dev:
                 dev.apply(Params(20.0, 0.1))
                 t0 = time.perf_counter()

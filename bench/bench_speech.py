@@ -57,7 +57,16 @@ def main() -> None:
 
     world = SimWorld(Body(4.0, {}), seed=0)
     frame = render_scene("stair_ascent", "indoor", 0, "b", size=448)
-    policy = F3Policy(ArmGrid(0, 30, 7), ArmGrid(0, 0.3, 7), ContextEncoder(), 0.6, 1.0, "strict", "acted", 0)
+    policy = F3Policy(
+        scale_grid=ArmGrid(0, 30, 7),
+        delay_grid=ArmGrid(0, 0.3, 7),
+        encoder=ContextEncoder(),
+        alpha=0.6,
+        ridge=1.0,
+        mask_mode="strict",
+        credit="acted",
+        seed=0,
+    )
     device = SimExo(world, 100.0, 30.0, 0.3)
     with FakeVlm() as fake:
         vlm = VlmInterpreter(

@@ -1,7 +1,9 @@
 # exorun: one session = participant × track × framework × interpreter × speech × hardware.
+# A group that builds a component (framework, bandit, model, camera, asr, participant.espeak)
+# names with `_target_` the settings class that checks its keys and builds it (exorun.settings).
 defaults:
-  - user: p1
-  - participant: simulated
+  - user: p1                # who: the id and, when simulated, the hidden profile (p1, p2, p3)
+  - participant: simulated  # how they answer: the simulator, or `human` (selects user=human)
   - track: five_task
   - framework: f3
   - bandit: linucb
@@ -63,6 +65,7 @@ hydra:
       Examples:
         exorun                                  # F3 session, simulated participant p1, offline
         exorun framework=f3 user=p3             # another participant
+        exorun participant=human user.id=P07 store=lab  # a real participant at the console
         exorun resume=outputs/<date>/<run>      # finish a killed session
         exorun -m user=p1,p2,p3 seed='range(3)' # sweep
         exorun --cfg job                        # print the composed config

@@ -24,7 +24,7 @@ PKG = ROOT / "exorun"
 # Bottom to top, as in docs/architecture.md. A module may import its own layer (no cycles,
 # below) and any layer under it, never one above.
 LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
-    ("ground", ("exorun.types", "exorun.errors", "exorun.netloc", "exorun.safety")),
+    ("ground", ("exorun.types", "exorun.errors", "exorun.netloc", "exorun.safety", "exorun.settings")),
     ("components", ("exorun.perception", "exorun.interpret", "exorun.bandit", "exorun.hardware")),
     ("device and records", ("exorun.control", "exorun.records")),
     ("learning and tracking", ("exorun.device", "exorun.metrics", "exorun.frameworks", "exorun.tracking")),

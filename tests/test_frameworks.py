@@ -128,3 +128,45 @@ def test_f2_corrects_once_and_records_exemplars(make_cfg, run_session):
     lap2 = [r for r in result.records if r["lap"] == 2 and r["iteration"] == 1]
     assert lap2 and all(r["decision"]["exemplar"] is not None for r in lap2)
     assert all("freeze" in r["decision"] for r in result.records)
+
+
+@pytest.mark.parametrize("framework", ["f1", "f2", "f2_loop", "f3", "f3_single"])
+def test_each_framework_option_builds_its_policy_from_its_settings(make_cfg, framework):
+    from exorun.app.factory import build_policy
+    from exorun.frameworks.f3 import F3Policy
+
+    cfg = make_cfg(f"framework={framework}", "bandit.scale_arms=5", "bandit.alpha=1", "seed=9")
+    policy = build_policy(cfg)
+    f = cfg.framework
+    assert (policy.name, policy.loop, policy.max_iterations) == (framework, f.loop, f.max_iterations)
+    if f.kind == "bandit":
+        assert isinstance(policy, F3Policy) and policy.seed == 9 and not policy.asks_values
+        assert policy.grids["scale"].n == 5 and policy.bandits["scale"].alpha == 1.0  # the bandit group's keys
+    else:
+        assert isinstance(policy, ValueProposalPolicy) and policy.use_exemplars == f.exemplars and policy.asks_values
+
+
+def test_f3_policy_takes_keywords_and_refuses_unknown_modes():
+    from exorun.bandit.arms import ArmGrid
+    from exorun.bandit.context import ContextEncoder
+    from exorun.frameworks.f3 import F3Policy
+
+    kw = dict(
+        scale_grid=ArmGrid(0, 30, 7), delay_grid=ArmGrid(0, 0.3, 7), encoder=ContextEncoder(), alpha=0.5,
+        ridge=1.0, mask_mode="strict", credit="acted", seed=0,
+    )  # fmt: skip
+    assert F3Policy(**kw).name == "f3"
+    with pytest.raises(TypeError):
+        F3Policy(*kw.values())  # eleven positional arguments no more
+    with pytest.raises(ValueError, match="mask_mode"):
+        F3Policy(**{**kw, "mask_mode": "sometimes"})
+    with pytest.raises(ValueError, match="credit"):
+        F3Policy(**{**kw, "credit": "all"})
+
+
+def test_noisy_rules_settings_build_with_the_session_seed(make_cfg):
+    from exorun.app.factory import build_interpreter
+
+    noisy = build_interpreter(make_cfg("model=noisy_rules", "model.flip_rate=0.5", "model.steep_deg=9", "seed=4"))
+    assert isinstance(noisy, NoisyRulesInterpreter) and noisy.seed == 4 and noisy.flip_rate == 0.5
+    assert noisy.base.th.steep_deg == 9.0

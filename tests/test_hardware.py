@@ -242,37 +242,40 @@ def test_torque_limit_holds_under_random_parameter_changes(demo_model, changes):
 # -- the mock device: safety under faults --------------------------------------------------
 @pytest.fixture
 def mock_device(make_cfg, tmp_path):
-    from exorun.app.devices import build_exo
+    """`hardware=mock` as the session gets it: a MockExo (`.device`, the real ExoDevice; `.rig`,
+    the simulated motors and wearer)."""
+    from exorun.app.devices import build_device
     from exorun.app.factory import build_world
 
     def _make(*overrides):
         cfg = make_cfg("hardware=mock", "hardware.can.log=null", *overrides)
         world = build_world(cfg)
-        return build_exo(cfg, world, tmp_path), world
+        return build_device(cfg, world, tmp_path), world
 
     return _make
 
 
-def _commanded(dev):
-    return [s.command.torque_nm for s in dev.sim_motors]
+def _commanded(mock):
+    return [s.command.torque_nm for s in mock.rig.motors]
 
 
 @pytest.mark.parametrize("fault", ["drop", "error", "overheat", "imu", "exception", "sigint"])
 def test_every_fault_ends_with_zero_torque_within_bounded_ticks(mock_device, fault):
-    dev, _ = mock_device()
-    with pytest.raises((DeviceFault, RuntimeError, KeyboardInterrupt)), dev:
-        dev.apply(Params(30.0, 0.0))
-        dev.walk(2.0, "warm")
-        assert max(abs(t) for t in _commanded(dev)) > 0.5  # assistance is flowing
+    mock, _ = mock_device()
+    dev, rig = mock.device, mock.rig
+    with pytest.raises((DeviceFault, RuntimeError, KeyboardInterrupt)), mock:
+        mock.apply(Params(30.0, 0.0))
+        mock.walk(2.0, "warm")
+        assert max(abs(t) for t in _commanded(mock)) > 0.5  # assistance is flowing
         t_inject = dev.now_s
         if fault == "drop":
-            dev.sim_motors[0].drop_replies = 10**6
+            rig.motors[0].drop_replies = 10**6
         elif fault == "error":
-            dev.sim_motors[1].error_code = 2
+            rig.motors[1].error_code = 2
         elif fault == "overheat":
-            dev.sim_motors[1].overheat(120.0)
+            rig.motors[1].overheat(120.0)
         elif fault == "imu":
-            dev.imu.silent = True
+            rig.imu.silent = True
         elif fault in ("exception", "sigint"):
             exc = RuntimeError("controller bug") if fault == "exception" else KeyboardInterrupt()
 
@@ -280,21 +283,22 @@ def test_every_fault_ends_with_zero_torque_within_bounded_ticks(mock_device, fau
                 raise exc
 
             dev.controller.step = boom
-        dev.walk(1.0, "fault")
+        mock.walk(1.0, "fault")
     if fault not in ("exception", "sigint"):
         # Detected within the watchdog (50 ms) plus two ticks, and torque zeroed from then on.
         t_fault = float(dev.loop.stats.faults[0].split("s ")[0].removeprefix("t="))
         assert dev.loop.faulted and t_fault - t_inject <= 0.05 + 2 * 0.005
-    assert all(abs(t) < 1e-9 for t in _commanded(dev) if t is not None)  # last command: zero torque
-    assert not any(s.enabled for s in dev.sim_motors) and not dev.enabled  # and motors disabled
+    assert all(abs(t) < 1e-9 for t in _commanded(mock) if t is not None)  # last command: zero torque
+    assert not any(s.enabled for s in rig.motors) and not dev.enabled  # and motors disabled
 
 
 def test_fault_zeroes_torque_within_the_watchdog(mock_device):
-    dev, _ = mock_device()
-    with dev:
-        dev.apply(Params(30.0, 0.0))
-        dev.walk(2.0, "warm")
-        dev.sim_motors[0].drop_replies = 10**6
+    mock, _ = mock_device()
+    dev = mock.device
+    with mock:
+        mock.apply(Params(30.0, 0.0))
+        mock.walk(2.0, "warm")
+        mock.rig.motors[0].drop_replies = 10**6
         start = dev.loop.stats.ticks
         zero_tick = None
         for _i in range(100):
@@ -309,12 +313,12 @@ def test_fault_zeroes_torque_within_the_watchdog(mock_device):
 def test_mock_calibration_through_the_imu_path(mock_device):
     from exorun.perception.pitch import calibrate_baseline_deg
 
-    dev, world = mock_device("user=p1")
+    mock, world = mock_device("user=p1")
     world.enter("level_ground_walking", "indoor")
-    with dev:
-        baseline = calibrate_baseline_deg(dev.read_pelvis_imu(10.0, "cal"))
+    with mock:
+        baseline = calibrate_baseline_deg(mock.read_pelvis_imu(10.0, "cal"))
     assert baseline == pytest.approx(world.body.resting_tilt_deg, abs=0.3)
-    assert dev.loop.stats.max_torque_nm <= 10.0
+    assert mock.device.loop.stats.max_torque_nm <= 10.0
 
 
 def test_mock_session_end_to_end_with_can_log(make_cfg, run_session):
@@ -341,11 +345,105 @@ def test_exo_refuses_to_start_when_can_is_down(cli, tmp_path):
 
 def test_a_single_dropped_reply_is_ridden_out(mock_device):
     """One lost CAN reply is shorter than the watchdog: assistance continues, no fault."""
-    dev, _ = mock_device()
-    with dev:
-        dev.apply(Params(20.0, 0.1))
-        dev.walk(0.5, "warm")
-        dev.sim_motors[1].drop_replies = 1
-        dev.walk(0.5, "after")
-        assert dev.loop.faulted is None and dev.sim_motors[1].enabled
-        assert max(abs(t) for t in _commanded(dev)) > 0.1
+    mock, _ = mock_device()
+    with mock:
+        mock.apply(Params(20.0, 0.1))
+        mock.walk(0.5, "warm")
+        mock.rig.motors[1].drop_replies = 1
+        mock.walk(0.5, "after")
+        assert mock.device.loop.faulted is None and mock.rig.motors[1].enabled
+        assert max(abs(t) for t in _commanded(mock)) > 0.1
+
+
+# -- the real device knows no simulation ----------------------------------------------------
+class _Plant:
+    """A stand-in for the motors, written here, not in exorun.sim: it answers every frame on the
+    motors' side of a virtual bus and notes the torques commanded."""
+
+    def __init__(self, channel: str, ranges: MotorRanges):
+        self.bus = can.Bus(interface="virtual", channel=channel)
+        self.ranges = ranges
+        self.frames: list[bytes] = []
+        self.torques_nm: list[float] = []
+        self.calls = 0
+
+    def answer(self, now_s: float) -> None:
+        self.calls += 1
+        while (msg := self.bus.recv(timeout=0.0)) is not None:
+            data = bytes(msg.data)
+            self.frames.append(data)
+            if data[:7] != b"\xff" * 7:
+                self.torques_nm.append(unpack_command(data, self.ranges).torque_nm)
+            reply = Reply(msg.arbitration_id, 0.0, 0.0, 0.0, 30, 0)
+            self.bus.send(can.Message(arbitration_id=0, data=pack_reply(reply, self.ranges), is_extended_id=False))
+
+
+class _WavingImu:
+    """The controller's inputs as a slow sine on every channel: an `ImuReader`, nothing more."""
+
+    def read(self, now_s: float) -> tuple[np.ndarray, np.ndarray, float | None, np.ndarray]:
+        x = np.full(14, np.sin(2 * np.pi * now_s))
+        return x, -x, now_s, np.array([-9.81, 0.0, 0.0])
+
+
+def _sim_objects(root: object) -> list[str]:
+    """Every object reachable from `root` (attributes, containers, bound methods and closures)
+    whose class is defined in exorun.sim."""
+    found, seen, todo = [], set(), [root]
+    while todo:
+        obj = todo.pop()
+        if id(obj) in seen or isinstance(obj, str | bytes | int | float | bool | type(None) | np.ndarray):
+            continue
+        seen.add(id(obj))
+        if type(obj).__module__.startswith("exorun.sim"):
+            found.append(type(obj).__qualname__)
+        if isinstance(obj, dict):
+            todo.extend([*obj.keys(), *obj.values()])
+        elif isinstance(obj, list | tuple | set | frozenset):
+            todo.extend(obj)
+        if hasattr(obj, "__self__"):  # a bound method
+            todo.append(obj.__self__)
+        for cell in getattr(obj, "__closure__", None) or ():
+            todo.append(cell.cell_contents)
+        if type(obj).__module__.startswith(("exorun", "can")) and hasattr(obj, "__dict__"):
+            todo.extend(vars(obj).values())
+    return found
+
+
+def test_the_real_device_runs_against_a_plant_hook_with_no_simulation_inside(demo_model):
+    from exorun.device.exo import ExoDevice
+
+    ch = f"plant-{uuid.uuid4().hex}"
+    plant = _Plant(ch, V20)
+    specs = [MotorSpec(1, "left", -1.0), MotorSpec(2, "right", 1.0)]
+    pair = MotorPair(can.Bus(interface="virtual", channel=ch), specs, V20)
+    controller = AssistController(StreamingTCN(demo_model, batch=2), 200.0, SafetyConfig(ramp_s=0.1))
+    dev = ExoDevice(pair, controller, _WavingImu(), 200.0, 30.0, 0.3, realtime=False, before_collect=plant.answer)
+    try:
+        assert _sim_objects(dev) == []
+        with dev:
+            assert dev.apply(Params(40.0, 0.5)) == Params(30.0, 0.3)  # clamped to the envelope
+            dev.walk(1.0, "plant")
+            assert dev.loop.faulted is None and dev.enabled
+            assert dev.checkpoint()["t_s"] == pytest.approx(1.0)
+        assert dev.stats()["ticks"] == 200 and not dev.stats()["faults"]
+    finally:
+        plant.bus.shutdown()
+    assert plant.frames[0] == ENTER_MOTOR_MODE and plant.frames[-1] == EXIT_MOTOR_MODE  # answered after both
+    assert plant.calls == 200 + round(0.05 * 200) + 2  # every tick, the fade, enable and disable
+    assert max(abs(t) for t in plant.torques_nm) > 0.1 and max(abs(t) for t in plant.torques_nm) <= 10.0
+    assert abs(plant.torques_nm[-1]) < 0.01 and not dev.enabled  # faded to zero, then disabled
+
+
+def test_the_mock_is_the_real_device_on_a_simulated_rig(mock_device):
+    """The simulation reaches the real device only through its IMU reader and its hook (and the
+    walk above finds them there: it would find them inside the plant-driven device too)."""
+    from exorun.device.exo import ExoDevice
+
+    mock, _ = mock_device()
+    assert type(mock.device) is ExoDevice
+    assert mock.device.imu is mock.rig.imu and mock.device.before_collect == mock.rig.step
+    assert {"GaitImuReader", "MockRig", "SimulatedAK80", "MotorBank"} <= set(_sim_objects(mock.device))
+    with mock:
+        mock.walk(0.5, "rig")
+    assert mock.walked == [("level_ground_walking", 100)]

@@ -25,3 +25,39 @@ def test_calibration_recovers_resting_tilt_from_walking():
 def test_calibration_refuses_short_windows():
     with pytest.raises(ValueError, match="at least"):
         calibrate_baseline_deg(ImuWindow(np.tile([-9.8, 0, 0], (100, 1)), rate_hz=100.0))
+
+
+def test_camera_settings_build_each_frame_source(tmp_path):
+    from PIL import Image
+
+    from exorun.errors import ConfigError
+    from exorun.perception.camera import (
+        DirectorySettings,
+        DirectorySource,
+        ImageFileSettings,
+        NoCamera,
+        NoCameraSettings,
+    )
+    from exorun.settings import Wiring
+    from exorun.sim.camera_settings import SimCameraSettings
+
+    world = SimWorld(Body(resting_tilt_deg=0.0, task_lean_deg={}), seed=3)
+    world.enter("stair_ascent", "outdoor")
+    sim = SimCameraSettings(size=32)
+    assert sim.NEEDS_WORLD and sim.kind == "sim"
+    assert sim.build(Wiring(world=world)).capture("x").rgb.shape == (32, 32, 3)
+    with pytest.raises(ValueError, match="simulated world"):
+        sim.build(Wiring())
+    with pytest.raises(ConfigError, match=r"`camera\.size` = 8 is out of range"):
+        SimCameraSettings(size=8)
+
+    Image.new("RGB", (8, 6), (1, 2, 3)).save(tmp_path / "f.png")
+    assert ImageFileSettings(path=str(tmp_path / "f.png")).build(Wiring()).capture("x").rgb.shape == (6, 8, 3)
+    with pytest.raises(ConfigError, match=r"`camera\.path` = .* is not an image file"):
+        ImageFileSettings(path=str(tmp_path / "missing.png"))
+    assert isinstance(DirectorySettings(path=str(tmp_path), by_task=False).build(Wiring()), DirectorySource)
+    with pytest.raises(ConfigError, match=r"`camera\.path` = .* is not a directory"):
+        DirectorySettings(path=str(tmp_path / "f.png"), by_task=True)
+    with pytest.raises(ConfigError, match=r"`camera\.kind` = 'sim'.*builds 'none'"):
+        NoCameraSettings(kind="sim")
+    assert isinstance(NoCameraSettings().build(Wiring()), NoCamera)

@@ -204,13 +204,14 @@ def mock_checkpoint(mock_run) -> dict[str, Any]:
 
 @pytest.fixture
 def fresh_mock(make_cfg, tmp_path):
-    from exorun.app.devices import build_exo
+    """A MockExo: `.device` the real ExoDevice (clock, ramp, counters), `.walked` the simulated wearer's gait."""
+    from exorun.app.devices import build_device
     from exorun.app.factory import build_world
 
     cfg = make_cfg("hardware=mock", "hardware.can.log=null", *MOCK[1:])
-    device = build_exo(cfg, build_world(cfg), tmp_path)
-    yield device
-    for bus in [device.motors.bus, *device.extra_buses]:
+    mock = build_device(cfg, build_world(cfg), tmp_path)
+    yield mock
+    for bus in [mock.device.motors.bus, mock.rig.bus]:
         bus.shutdown()
 
 
@@ -227,6 +228,8 @@ BAD_CHECKPOINTS: dict[str, Edit] = {
     "ramp_after_clock": _set("ramp", "t0_s", value=1e6),
     "unknown_task": _set("walked", 0, 0, value="moonwalk"),
     "endless_gait": _set("walked", 0, 1, value=10**9),
+    "no_gait": _delete("walked"),
+    "loop_ahead_of_clock": _set("stats", "ticks", value=10**9),
 }
 
 
@@ -234,17 +237,27 @@ BAD_CHECKPOINTS: dict[str, Edit] = {
 def test_the_device_refuses_a_checkpoint_outside_its_envelope(name, fresh_mock, mock_checkpoint):
     saved = json.loads(json.dumps(mock_checkpoint))
     BAD_CHECKPOINTS[name](saved)
-    ramp = fresh_mock.controller.ramp
-    untouched = (ramp.start.tolist(), ramp.target.tolist(), ramp.t0, fresh_mock.now_s, fresh_mock.params)
+    device = fresh_mock.device
+    ramp = device.controller.ramp
+    untouched = (ramp.start.tolist(), ramp.target.tolist(), ramp.t0, device.now_s, device.params)
     with pytest.raises(DeviceFault, match="refusing"):
         fresh_mock.restore(saved)
-    assert (ramp.start.tolist(), ramp.target.tolist(), ramp.t0, fresh_mock.now_s, fresh_mock.params) == untouched
+    assert (ramp.start.tolist(), ramp.target.tolist(), ramp.t0, device.now_s, device.params) == untouched
     assert fresh_mock.walked == []
 
 
 def test_the_device_restores_a_valid_checkpoint_exactly(fresh_mock, mock_checkpoint):
     fresh_mock.restore(mock_checkpoint)
     assert fresh_mock.checkpoint() == mock_checkpoint
+
+
+def test_the_real_device_restores_its_own_part_without_the_gait(fresh_mock, mock_checkpoint):
+    """Clock, parameters, ramp and counters are the real device's (any accelerated clock); the gait is the rig's."""
+    own = {k: v for k, v in mock_checkpoint.items() if k != "walked"}
+    fresh_mock.device.restore(own)
+    assert fresh_mock.device.checkpoint() == own and fresh_mock.walked == []
+    with pytest.raises(RuntimeError, match="only before it has walked"):
+        fresh_mock.device.restore(own)  # its counters now include the earlier process's ticks
 
 
 # -- config.yaml is the run's own ---------------------------------------------------------------

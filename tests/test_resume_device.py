@@ -16,8 +16,8 @@ from typing import Any
 import pytest
 
 from exorun.app.factory import build_components, session_spec
-from exorun.records.interaction import validate_record
 from exorun.records.jsonl import read_jsonl
+from exorun.records.validate import validate_record
 from exorun.session.session import Session
 from tests.conftest import exorun_cmd
 

@@ -80,6 +80,33 @@ def test_safety_config_refuses_bad_limits(kwargs):
         SafetyConfig(**kwargs)
 
 
+@pytest.mark.parametrize(
+    ("scale_max_pct", "delay_max_s"),
+    [
+        *[(bad, 0.3) for bad in (math.nan, math.inf, 0.0, -5.0, 30.5)],
+        *[(30.0, bad) for bad in (math.nan, 0.0, -0.1, 0.31)],
+    ],
+)
+def test_exo_device_refuses_an_envelope_beyond_the_hard_one(scale_max_pct, delay_max_s):
+    """Refused at construction, never trimmed: `apply`'s clamp and a checkpoint's check trust it."""
+    from exorun.device.exo import ExoDevice
+
+    bus = can.Bus(interface="virtual", channel=f"env-{uuid.uuid4().hex}")
+    try:
+        pair = MotorPair(bus, [MotorSpec(1, "left", -1.0), MotorSpec(2, "right", 1.0)], V20)
+        ctl = AssistController(StreamingTCN(MODEL, batch=2), 200.0, SafetyConfig())
+        with pytest.raises(DeviceFault, match="refused by the device"):
+            ExoDevice(pair, ctl, _ZeroImu(), 200.0, scale_max_pct, delay_max_s, realtime=False)
+        ExoDevice(pair, ctl, _ZeroImu(), 200.0, 30.0, 0.3, realtime=False)  # the hard envelope itself is fine
+    finally:
+        bus.shutdown()
+
+
+class _ZeroImu:
+    def read(self, now_s: float) -> tuple:
+        return np.zeros(N_INPUTS), np.zeros(N_INPUTS), now_s, np.zeros(3)
+
+
 def test_motor_ranges_must_be_finite_and_ordered():
     with pytest.raises(ValueError):
         MotorRanges(t_min=math.nan)

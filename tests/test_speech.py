@@ -119,3 +119,22 @@ def test_reprompt_on_silence_then_continue(make_cfg, tmp_path):
     result = Session(session_spec(cfg), parts, tmp_path / "r").run()
     first = result.records[0]
     assert first["speech"]["reprompts"] == 1 and len(first["speech"]["audio"]) == 2
+
+
+def test_speech_and_voice_settings_build_what_the_config_describes(make_cfg, tmp_path):
+    from exorun.app.config import settings
+    from exorun.app.factory import build_voice
+    from exorun.perception.asr import TextSpeech
+    from exorun.settings import Wiring
+
+    cfg = make_cfg("asr=whisper", "participant.voice=espeak", "participant.espeak.speed_wpm=200", "seed=3")
+    voice = build_voice(cfg)
+    assert isinstance(voice, EspeakVoice) and voice.speed_wpm == 200 and voice.noise_dbfs == -45.0
+    speech = settings(cfg, "asr")
+    assert (speech.keep_audio, speech.max_reprompts) == (True, 3)
+    write_wav(tmp_path / "a.wav", Audio(np.zeros(1600, np.float32), 16000))
+    wav = settings(make_cfg("asr=whisper", "asr.source.kind=wav", f"asr.source.path={tmp_path}"), "asr")
+    assert isinstance(wav.audio_source(), WavSource)  # a human participant's audio
+    text = settings(make_cfg(), "asr")
+    assert isinstance(text.build(Wiring()), TextSpeech) and text.audio_source() is None
+    assert build_voice(make_cfg()) is None  # participant.voice=null: words reach the interpreter as text

@@ -19,8 +19,8 @@ from exorun.interpret.clients import OllamaChat, OpenAICompatChat, RetryPolicy
 from exorun.interpret.guarded import VlmInterpreter, clamp_values, parse_reply
 from exorun.interpret.prompts import PROMPT_VERSION, reply_schema
 from exorun.interpret.rules import RulesInterpreter
-from exorun.records.interaction import validate_record
 from exorun.records.jsonl import read_jsonl
+from exorun.records.validate import validate_record
 from exorun.types import Frame, Params
 
 from .fake_vlm import FAULTS, FakeVlm
@@ -266,3 +266,36 @@ def test_server_reported_durations_never_reach_a_record_unchecked(fake, make_cfg
     for r in records:
         validate_record(r)
         assert r["interpreter"]["server_s"] == {}
+
+
+@pytest.mark.parametrize("kind", ["ollama", "openai_compat"])
+def test_vlm_settings_build_the_guarded_client_the_config_describes(make_cfg, monkeypatch, kind):
+    from exorun.app.factory import build_interpreter
+
+    monkeypatch.setenv("EXORUN_TEST_KEY", "s3cret")
+    cfg = make_cfg(
+        f"model={kind}",
+        "model.timeout_s=3",
+        "model.retries=1",
+        "model.fallback=no_change",
+        "model.api_key_env=EXORUN_TEST_KEY" if kind == "openai_compat" else "model.keep_alive=-1",
+        "framework=f2",
+        "hardware.delay_max_s=0.25",
+    )
+    transport = httpx.MockTransport(lambda request: httpx.Response(503))
+    vlm = build_interpreter(cfg, transport=transport)
+    assert isinstance(vlm, VlmInterpreter) and vlm.fallback == "no_change" and vlm.client.model == cfg.model.name
+    assert vlm.ranges == ((0.0, 30.0), (0.0, 0.25)) and vlm.client.retry.retries == 1
+    if kind == "openai_compat":
+        assert vlm.client._http.headers["Authorization"] == "Bearer s3cret"
+    else:
+        assert vlm.client.keep_alive == "-1"
+    out = vlm.interpret(request(frame=None))  # the injected transport answers 503: the guard's fallback
+    assert out.no_change and out.meta["fallback"] == "no_change"
+
+
+def test_clients_take_their_settings_as_keywords():
+    with pytest.raises(TypeError):
+        OllamaChat("http://127.0.0.1:1", "m", 1.0, FAST)  # type: ignore[misc]
+    with pytest.raises(TypeError):
+        VlmInterpreter(OllamaChat("http://127.0.0.1:1", "m", timeout_s=1, retry=FAST), RulesInterpreter(), "rules")  # type: ignore[misc]

@@ -1,4 +1,5 @@
 # Two disjoint LinUCB bandits per participant (scale, delay).
+_target_: exorun.bandit.settings.BanditSettings
 scale_arms: 7                  # arms spread evenly over scale_range_pct (ends included)
 delay_arms: 7
 scale_range_pct: [0.0, 30.0]   # must lie within the device's 0–30 %

@@ -1,16 +1,33 @@
-# The real exoskeleton on socketcan (Jetson). Bring the bus up first:
+# The real exoskeleton: MIT codec → socketcan → two AK80-9 motors → TCN biotorque controller →
+# assistance law and safety, in real time (Jetson). Bring the bus up first:
 #   sudo ip link set can0 up type can bitrate 1000000
 # exorun refuses to start while the interface is down.
 defaults:
-  - mock
   - _self_
+  # The controller's 14 inputs per side come from the lab's IMU/encoder board: `hardware.imu`
+  # (hardware/imu/lab.yaml) names a class implementing exorun.hardware.imu.ImuReader.
+  - imu: lab
 kind: exo
 realtime: true
+rate_hz: 200.0            # control loop
+imu_rate_hz: ${.rate_hz}  # the pelvis IMU is sampled every tick
+scale_max_pct: 30.0
+delay_max_s: 0.3
+mass_kg: 70.0             # the wearer's body mass (scales the biological moment)
 can:
   interface: socketcan
   channel: can0
-  log: can.blf
-# The controller's 14 inputs per side come from the lab's IMU/encoder board: give a class
-# implementing exorun.hardware.imu.ImuReader (exorun ships no ICM-20948 driver).
-imu:
-  _target_: null
+  bitrate: 1000000
+  reply_timeout_s: 0.005
+  log: can.blf            # python-can logger format by suffix (.blf, .asc, .log = candump); null: off
+motors:
+  - {id: 1, side: left, sign: -1.0}
+  - {id: 2, side: right, sign: 1.0}
+safety:
+  torque_limit_nm: 10.0   # hard cut-off (thesis: 10 N·m)
+  watchdog_s: 0.05        # no motor reply or IMU sample for this long → zero torque, fault
+  fade_s: 0.05            # torque fades to zero over this on stop, SIGINT or an exception
+  ramp_s: 1.0             # parameter changes ramp over this
+controller:
+  weights: null           # null: the packaged SYNTHETIC demo weights
+  lowpass_hz: 6.0

@@ -3,6 +3,7 @@
 defaults:
   - rules
   - _self_
+_target_: exorun.interpret.noisy.NoisyRulesSettings
 kind: noisy_rules
 freeze_rate: 0.138      # F1/F2: names a change, proposes the current values (thesis: 13.8 %)
 ignore_imu_rate: 0.2    # task read from the frame alone (ramps look level, stairs ±)

@@ -3,6 +3,7 @@
 defaults:
   - rules        # the offline rules: the fallback's thresholds
   - _self_
+_target_: exorun.interpret.vlm.OllamaSettings
 kind: ollama
 name: qwen2.5vl:7b
 base_url: http://127.0.0.1:11434

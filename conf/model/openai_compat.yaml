@@ -4,6 +4,7 @@
 defaults:
   - ollama
   - _self_
+_target_: exorun.interpret.vlm.OpenAICompatSettings
 kind: openai_compat
 name: Qwen/Qwen2.5-VL-7B-Instruct
 base_url: http://127.0.0.1:8000/v1

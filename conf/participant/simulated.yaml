@@ -5,7 +5,7 @@ kind: simulated
 # voice: null → the words reach the interpreter as text (asr=text); espeak → each utterance is
 # synthesised with espeak-ng and goes through the real ASR (use with asr=whisper).
 voice: null
-espeak: {voice: en-us, speed_wpm: 165, pitch: 50, noise_dbfs: -45.0}
+espeak: {_target_: exorun.sim.voice.EspeakSettings, voice: en-us, speed_wpm: 165, pitch: 50, noise_dbfs: -45.0}
 phrases:
   scale:
     increase:

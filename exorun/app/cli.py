@@ -28,6 +28,7 @@ from exorun.records.jsonl import read_json, read_jsonl
 from exorun.records.lock import LOCK_NAME, DirLock, LockHeld, is_locked
 from exorun.records.validate import check_progress, check_record
 from exorun.reports.table import lap_table
+from exorun.session.faults import injected_faults
 from exorun.session.session import Session
 
 # What Hydra (and our lock) put into a new run directory before exorun writes anything.
@@ -112,7 +113,8 @@ def run_session(cfg: DictConfig, run_dir: Path, launch_dir: Path, show_progress:
     human = cfg.participant.kind == "human"
     with SessionProgress(console, total, enabled=show_progress and not human) as progress:
         listeners = [progress, parts.participant] if human else [progress]
-        session = Session(spec, parts, run_dir, listeners=listeners)
+        faults = injected_faults(cfg.debug.sigkill_after_records)  # tests' kill-and-resume
+        session = Session(spec, parts, run_dir, listeners=listeners, record_listeners=faults)
         result = session.run()
     describe = getattr(parts.tracker, "describe", None)
     return result.summary, describe() if describe else None

@@ -1,17 +1,24 @@
 """Validation of a composed config: every bad value fails here, before any session state
-is written, with a message naming the key and what is allowed."""
+is written, with a message naming the key and what is allowed.
+
+The groups that build a component (`COMPONENTS`) check their own keys: each one's `_target_`
+names a settings class beside the component (see `exorun.settings`), and `settings(cfg, ...)`
+makes it, refusing a bad, unknown or missing key by name. What stays here is what no such
+group can check alone: the sections without a builder of their own (session, track, user,
+participant, hardware and motor, tracking) and, in `_cross_group`, the rules between groups."""
 
 from __future__ import annotations
 
+import functools
+import importlib
 import math
 import re
 from collections.abc import Iterable, Iterator, Mapping
+from importlib import resources
 from typing import Any
 
 from omegaconf import DictConfig, OmegaConf
 
-from exorun.bandit.arms import MASK_MODES
-from exorun.bandit.context import _FIELDS as CONTEXT_FIELDS
 from exorun.errors import ConfigError
 from exorun.interpret.schema import ENVIRONMENTS, TASKS
 from exorun.safety import (
@@ -21,17 +28,26 @@ from exorun.safety import (
     SCALE_MAX_PCT,
     TEMPERATURE_CUTOFF_RANGE_C,
 )
+from exorun.settings import (
+    Option,
+    Settings,
+    check_bool,
+    check_choice,
+    check_integer,
+    check_number,
+    check_pair,
+)
 from exorun.tracking.remote import check_tracking_uri
 
 TRACK_TASKS = tuple(t for t in TASKS if t != "unknown")
 
+# The sections built from their `_target_` (each checks its own keys), in the order checked.
+COMPONENTS = ("framework", "bandit", "model", "camera", "asr")
+# The groups built by hand, with their choices: the participant (from `user` and
+# `participant` together), the device (exorun.app.devices) and the tracker (`build_tracker`).
 KINDS = {
-    "framework.kind": ("bandit", "values"),
-    "model.kind": ("rules", "noisy_rules", "ollama", "openai_compat"),
-    "camera.kind": ("sim", "file", "directory", "none"),
-    "hardware.kind": ("sim", "mock", "exo"),
     "participant.kind": ("simulated", "human"),
-    "asr.kind": ("text", "whisper"),
+    "hardware.kind": ("sim", "mock", "exo"),
     "tracking.kind": ("mlflow", "none"),
 }
 TRACKING_MODES = ("auto", "foreground", "background")
@@ -45,68 +61,40 @@ def _get(cfg: DictConfig, key: str) -> Any:
     return value
 
 
+def _plain(value: Any) -> Any:
+    return OmegaConf.to_container(value, resolve=True) if OmegaConf.is_config(value) else value
+
+
 def _int(cfg: DictConfig, key: str, lo: int, hi: int | None = None) -> int:
-    value = _get(cfg, key)
-    if isinstance(value, bool) or not isinstance(value, int):
-        raise ConfigError(f"`{key}` must be an integer, got {value!r}")
-    if value < lo or (hi is not None and value > hi):
-        bound = f">= {lo}" if hi is None else f"between {lo} and {hi}"
-        raise ConfigError(f"`{key}` = {value} is out of range: it must be {bound}.")
-    return value
+    return check_integer(key, _get(cfg, key), lo, hi)
 
 
 def _num(cfg: DictConfig, key: str, lo: float | None = None, hi: float | None = None, open_lo: bool = False) -> float:
-    value = _get(cfg, key)
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise ConfigError(f"`{key}` must be a number, got {value!r}")
-    if not math.isfinite(value):
-        raise ConfigError(f"`{key}` = {value} is not a finite number: NaN and ±inf are never valid.")
-    bad_lo = lo is not None and (value <= lo if open_lo else value < lo)
-    bad_hi = hi is not None and value > hi
-    if bad_lo or bad_hi:
-        lo_txt = "" if lo is None else (f"> {lo}" if open_lo else f">= {lo}")
-        hi_txt = "" if hi is None else f"<= {hi}"
-        raise ConfigError(
-            f"`{key}` = {value} is out of range: it must be {' and '.join(t for t in (lo_txt, hi_txt) if t)}."
-        )
-    return float(value)
+    return check_number(key, _get(cfg, key), lo, hi, open_lo)
 
 
 def _choice(cfg: DictConfig, key: str, allowed: Iterable[str]) -> str:
-    value = _get(cfg, key)
-    allowed = tuple(allowed)
-    if value not in allowed:
-        raise ConfigError(f"`{key}` = {value!r} is not allowed; choose one of: {', '.join(allowed)}.")
-    return value
+    return check_choice(key, _get(cfg, key), allowed)
 
 
-def _range(cfg: DictConfig, key: str, limit: float, unit: str) -> tuple[float, float]:
-    value = _get(cfg, key)
-    if not (OmegaConf.is_list(value) or isinstance(value, list | tuple)) or len(value) != 2:
-        raise ConfigError(f"`{key}` must be a [low, high] pair, got {value!r}")
-    lo, hi = (_as_float(v, key) for v in value)
-    if not (0.0 <= lo < hi <= limit):
-        raise ConfigError(
-            f"`{key}` = [{lo}, {hi}] is outside the safe range: it must satisfy 0 <= low < high <= {limit} {unit}."
-        )
-    return lo, hi
-
-
-def _as_float(value: Any, key: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-        raise ConfigError(f"`{key}` holds {value!r}: every entry must be a finite number.")
-    return float(value)
+def _bool(cfg: DictConfig, key: str) -> bool:
+    return check_bool(key, _get(cfg, key))
 
 
 def _pair(cfg: DictConfig, key: str, lo: float, hi: float, unit: str) -> tuple[float, float]:
     """A [min, max] pair of finite numbers with lo <= min < max <= hi."""
-    value = _get(cfg, key)
-    if not (OmegaConf.is_list(value) or isinstance(value, list | tuple)) or len(value) != 2:
-        raise ConfigError(f"`{key}` must be a [min, max] pair, got {value!r}")
-    a, b = (_as_float(v, key) for v in value)
-    if not (lo <= a < b <= hi):
-        raise ConfigError(f"`{key}` = [{a}, {b}] is out of range: it must satisfy {lo} <= min < max <= {hi} {unit}.")
-    return a, b
+    return check_pair(key, _plain(_get(cfg, key)), lo, hi, unit)
+
+
+def _probability(cfg: DictConfig, key: str) -> float:
+    return _num(cfg, key, 0.0, 1.0)
+
+
+def _section(cfg: DictConfig, key: str) -> DictConfig:
+    node = OmegaConf.select(cfg, key)
+    if not OmegaConf.is_dict(node):
+        raise ConfigError(f"`{key}` must be a section of keys, got {node!r}.")
+    return node
 
 
 def non_finite_keys(node: Any, prefix: str = "") -> Iterator[str]:
@@ -123,75 +111,111 @@ def non_finite_keys(node: Any, prefix: str = "") -> Iterator[str]:
         yield prefix.rstrip(".")
 
 
-def _probability(cfg: DictConfig, key: str) -> float:
-    return _num(cfg, key, 0.0, 1.0)
+# -- the sections that build a component ------------------------------------------------------------
+
+
+def settings(cfg: DictConfig, section: str) -> Settings:
+    """The checked settings of `section` (a component's group, or `participant.espeak`):
+    the class its `_target_` names, made from the section's keys. A section without
+    `_target_` (a run started before the key existed, being resumed) gets the class its
+    `kind` has in exorun's own config files."""
+    node = _get(cfg, section)
+    if not OmegaConf.is_dict(node):
+        raise ConfigError(f"`{section}` must be a section of keys, got {node!r}.")
+    kind = OmegaConf.select(node, "kind", throw_on_missing=False)  # None: a section without kinds
+    target = OmegaConf.select(node, "_target_", throw_on_missing=False) or _shipped_target(section, kind)
+    cls = _settings_class(section, str(target))
+    if issubclass(cls, Option) and kind not in (None, cls.KIND) and kind not in shipped_targets(section):
+        raise _unknown_kind(section, kind)  # a kind no option has; a known one the option refuses itself
+    values: dict[str, Any] = {}
+    unset = []
+    for key in node:
+        if key == "_target_":
+            continue
+        if OmegaConf.is_missing(node, key):
+            unset.append(str(key))
+        else:
+            values[str(key)] = _plain(node[key])
+    return cls.load(values, unset)
+
+
+def _shipped_target(section: str, kind: Any) -> str:
+    shipped = shipped_targets(section)
+    if kind in shipped:
+        return shipped[kind]
+    if kind is not None:
+        raise _unknown_kind(section, kind)
+    raise ConfigError(f"`{section}._target_` is not set: name the settings class that builds `{section}`.")
+
+
+def _unknown_kind(section: str, kind: Any) -> ConfigError:
+    kinds = [k for k in shipped_targets(section) if k is not None]
+    return ConfigError(f"`{section}.kind` = {kind!r} is not allowed; choose one of: {', '.join(kinds)}.")
+
+
+def _settings_class(section: str, target: str) -> type[Settings]:
+    module, _, name = target.rpartition(".")
+    try:
+        cls = getattr(importlib.import_module(module), name)
+    except (ImportError, AttributeError, ValueError) as exc:  # no such module or name, or a bare name
+        raise ConfigError(
+            f"`{section}._target_` = {target!r} cannot be imported ({type(exc).__name__}: {exc}): "
+            "name a settings class by its dotted path, as exorun's config files do."
+        ) from None
+    if not (isinstance(cls, type) and issubclass(cls, Settings) and section == cls.SECTION):
+        raise ConfigError(
+            f"`{section}._target_` = {target!r} is not a settings class for `{section}`: name a subclass of "
+            f"exorun.settings.Settings whose SECTION is {section!r}."
+        )
+    return cls
+
+
+@functools.cache
+def shipped_targets(section: str) -> dict[str | None, str]:
+    """`kind` → `_target_` of each option exorun ships for `section` (conf/<group>/*.yaml);
+    the kind is None for a section without one (`bandit`, `participant.espeak`)."""
+    group, _, inner = section.partition(".")
+    folder = resources.files("exorun.conf") / group
+    out: dict[str | None, str] = {}
+    if not folder.is_dir():
+        return out
+    for entry in sorted(folder.iterdir(), key=lambda e: e.name):
+        if not entry.name.endswith(".yaml"):
+            continue
+        node = OmegaConf.create(entry.read_text(encoding="utf-8"))
+        node = OmegaConf.select(node, inner) if inner else node
+        if OmegaConf.is_dict(node) and node.get("_target_"):
+            out.setdefault(node.get("kind"), str(node["_target_"]))
+    return out
+
+
+# -- the whole config -------------------------------------------------------------------------------
 
 
 def validate(cfg: DictConfig) -> None:
     """Raise ConfigError on the first invalid value."""
     for key in non_finite_keys(cfg):  # NaN/±inf are bad input everywhere, checked or not below
         raise ConfigError(f"`{key}` is not a finite number: NaN and ±inf are never valid; pass a number.")
-    for section in ("session", "ui", "debug", "bandit", "framework", "track", "hardware", "user", "store"):
-        if not OmegaConf.is_dict(OmegaConf.select(cfg, section)):
-            raise ConfigError(f"`{section}` must be a section of keys, got {OmegaConf.select(cfg, section)!r}.")
+    for name in ("session", "ui", "debug", "track", "hardware", "user", "participant", "store"):
+        _section(cfg, name)
     for key, allowed in KINDS.items():
         _choice(cfg, key, allowed)
-    name = _get(cfg, "framework.name")
-    if not isinstance(name, str) or not re.fullmatch(r"[A-Za-z0-9_-]{1,32}", name):
-        raise ConfigError(f"`framework.name` = {name!r}: use 1–32 letters, digits, - or _ (it names runs and records).")
+    parts = {name: settings(cfg, name) for name in COMPONENTS}
     _int(cfg, "seed", 0)
-    # bandit
-    _int(cfg, "bandit.scale_arms", 2, 301)
-    _int(cfg, "bandit.delay_arms", 2, 301)
-    _range(cfg, "bandit.scale_range_pct", SCALE_MAX_PCT, "%")
-    _range(cfg, "bandit.delay_range_s", DELAY_MAX_S, "s")
-    _num(cfg, "bandit.alpha", 0.0, 100.0)
-    _num(cfg, "bandit.ridge", 0.0, 1e6, open_lo=True)
-    _choice(cfg, "bandit.mask", MASK_MODES)
-    _choice(cfg, "bandit.credit", ("acted", "both"))
-    context = _get(cfg, "bandit.context")
-    for field in context:
-        if field not in CONTEXT_FIELDS:
-            raise ConfigError(f"`bandit.context` has {field!r}; allowed fields: {', '.join(CONTEXT_FIELDS)}.")
     if cfg.tracking.kind == "mlflow" and "mode" in cfg.tracking:  # runs from before the key existed resume
         _choice(cfg, "tracking.mode", TRACKING_MODES)
     check_tracking_uri(cfg)  # transcripts leave the machine only with tracking.allow_remote=true
-    # framework
-    _int(cfg, "framework.max_iterations", 1, 100)
-    _choice(cfg, "framework.learn_from", ("own", "all"))
-    single_shot = _get(cfg, "framework.kind") == "values" and not _get(cfg, "framework.loop")
-    if single_shot and _get(cfg, "framework.max_iterations") != 1:
-        raise ConfigError("`framework.max_iterations` must be 1 when `framework.loop` is false.")
-    if _get(cfg, "model.kind") in ("ollama", "openai_compat"):
-        _num(cfg, "model.timeout_s", 0.0, 600.0, open_lo=True)
-        _int(cfg, "model.retries", 0, 10)
-        _num(cfg, "model.backoff_s", 0.0, 10.0)
-        _num(cfg, "model.backoff_max_s", 0.0, 60.0)
-        _num(cfg, "model.deadline_s", 0.0, 3600.0, open_lo=True)
-        _int(cfg, "model.image_max_side", 32, 4096)
-        _int(cfg, "model.jpeg_quality", 10, 100)
-        _choice(cfg, "model.fallback", ("rules", "no_change"))
-    if _get(cfg, "camera.kind") in ("file", "directory") and OmegaConf.is_missing(cfg.camera, "path"):
-        raise ConfigError("`camera.path` is required for this camera: pass camera.path=/path/to/frames.")
-    if _get(cfg, "model.kind") == "noisy_rules":
-        for key in ("freeze_rate", "ignore_imu_rate", "flip_rate"):
-            _probability(cfg, f"model.{key}")
     # session
     _num(cfg, "session.initial_scale_pct", 0.0, SCALE_MAX_PCT)
     _num(cfg, "session.initial_delay_s", 0.0, DELAY_MAX_S)
     _num(cfg, "session.imu_capture_s", 0.0, 60.0, open_lo=True)
     _num(cfg, "session.calibration_s", 5.0, 600.0)
     _bool(cfg, "session.recalibrate")
-    _int(cfg, "asr.max_reprompts", 0, 20)
-    if _get(cfg, "asr.kind") == "whisper":
-        _int(cfg, "asr.beam_size", 1, 20)
-        _choice(cfg, "asr.compute_type", ("int8", "int8_float16", "int8_float32", "float16", "float32", "default"))
-        _choice(cfg, "asr.device", ("cpu", "cuda", "auto"))
-    voice = OmegaConf.select(cfg, "participant.voice")
-    if voice not in (None, "espeak"):
-        raise ConfigError(f"`participant.voice` = {voice!r}; choose null or espeak.")
-    if voice == "espeak" and _get(cfg, "asr.kind") != "whisper":
-        raise ConfigError("`participant.voice=espeak` produces audio: use it with asr=whisper.")
+    _num(cfg, "session.task_walk_s", 0.0, 600.0)
+    _num(cfg, "session.trial_walk_s", 0.0, 600.0)
+    _bool(cfg, "ui.progress")
+    if OmegaConf.select(cfg, "debug.sigkill_after_records") is not None:
+        _int(cfg, "debug.sigkill_after_records", 1)
     # track
     _int(cfg, "track.laps", 1, 100)
     tasks = _get(cfg, "track.tasks")
@@ -204,56 +228,55 @@ def validate(cfg: DictConfig) -> None:
     _num(cfg, "hardware.scale_max_pct", 0.0, SCALE_MAX_PCT, open_lo=True)
     _num(cfg, "hardware.delay_max_s", 0.0, DELAY_MAX_S, open_lo=True)
     _num(cfg, "hardware.imu_rate_hz", 1.0, 2000.0)
-    _num(cfg, "session.task_walk_s", 0.0, 600.0)
-    _num(cfg, "session.trial_walk_s", 0.0, 600.0)
     if _get(cfg, "hardware.kind") in ("mock", "exo"):
         _validate_device(cfg)
-    _validate_misc(cfg)
     # participant: one id rule for everyone, since the id names a directory in the store
     _participant_id(cfg)
-    # participant
-    if _get(cfg, "participant.kind") == "simulated":
-        _validate_simulated_user(cfg, [t.name for t in tasks])
+    voice = OmegaConf.select(cfg, "participant.voice")
+    if voice not in (None, "espeak"):
+        raise ConfigError(f"`participant.voice` = {voice!r}; choose null or espeak.")
+    if OmegaConf.select(cfg, "participant.espeak") is not None:
+        settings(cfg, "participant.espeak")
+    _cross_group(cfg, parts)
+    if cfg.participant.kind == "simulated":
+        _validate_simulated_user(cfg)
     else:
         _validate_human(cfg)
 
 
-def _validate_misc(cfg: DictConfig) -> None:
-    """The smaller groups: camera, interpreter thresholds, speech, UI and debug switches."""
-    _bool(cfg, "ui.progress")
-    kill = OmegaConf.select(cfg, "debug.sigkill_after_records")
-    if kill is not None:
-        _int(cfg, "debug.sigkill_after_records", 1)
-    if _get(cfg, "camera.kind") == "sim":
-        _int(cfg, "camera.size", 16, 1024)
-    if _get(cfg, "model.kind") in ("rules", "noisy_rules"):
-        gentle = _num(cfg, "model.gentle_deg", 0.0, 45.0, open_lo=True)
-        moderate = _num(cfg, "model.moderate_deg", 0.0, 45.0, open_lo=True)
-        steep = _num(cfg, "model.steep_deg", 0.0, 45.0, open_lo=True)
-        _num(cfg, "model.slope_deg", 0.0, 45.0, open_lo=True)
-        if not gentle < moderate < steep:
+def _cross_group(cfg: DictConfig, parts: Mapping[str, Settings]) -> None:
+    """The rules between groups; each group's own keys are checked already."""
+    who, profile = str(cfg.participant.kind), _choice(cfg, "user.kind", ("simulated", "human"))
+    if profile != who:
+        if who == "human":
             raise ConfigError(
-                f"the grade thresholds must rise: model.gentle_deg ({gentle}) < model.moderate_deg ({moderate}) "
-                f"< model.steep_deg ({steep})."
+                f"`participant=human` runs a real participant, but `user` = {cfg.user.id} is a simulated "
+                "profile (`user.kind` = 'simulated'): drop the user= override and pass user.id=P07."
             )
-    if OmegaConf.select(cfg, "participant.espeak") is not None:
-        _int(cfg, "participant.espeak.speed_wpm", 80, 450)
-        _int(cfg, "participant.espeak.pitch", 0, 99)
-        if OmegaConf.select(cfg, "participant.espeak.noise_dbfs") is not None:
-            _num(cfg, "participant.espeak.noise_dbfs", -120.0, 0.0)
-    if _get(cfg, "asr.kind") == "whisper":
-        _num(cfg, "asr.silence_dbfs", -120.0, 0.0)
-        _num(cfg, "asr.no_speech_threshold", 0.0, 1.0)
-        _num(cfg, "asr.min_avg_logprob", -20.0, 0.0)
-        _int(cfg, "asr.cpu_threads", 0, 256)
-    _bool(cfg, "asr.keep_audio")
-
-
-def _bool(cfg: DictConfig, key: str) -> bool:
-    value = _get(cfg, key)
-    if not isinstance(value, bool):
-        raise ConfigError(f"`{key}` must be true or false, got {value!r}")
-    return value
+        raise ConfigError(
+            "`user.kind` = 'human' is a real participant: pass participant=human (it selects user=human), "
+            "or choose a simulated profile (user=p1)."
+        )
+    if OmegaConf.select(cfg, "participant.voice") == "espeak" and parts["asr"].kind != "whisper":
+        raise ConfigError("`participant.voice=espeak` produces audio: use it with asr=whisper.")
+    if getattr(parts["framework"], "USES_BANDIT", False):
+        bandit = parts["bandit"]
+        for key, limit_key in (("scale_range_pct", "scale_max_pct"), ("delay_range_s", "delay_max_s")):
+            high, limit = getattr(bandit, key)[1], float(cfg.hardware[limit_key])
+            if high > limit:
+                raise ConfigError(
+                    f"`bandit.{key}` reaches {high}, past the device's envelope (`hardware.{limit_key}` = {limit}): "
+                    "the device would clamp the upper arms and the bandit learn from settings never applied; "
+                    f"lower bandit.{key} or raise hardware.{limit_key}."
+                )
+    if who == "simulated":  # the hidden preferences cover every task of the track
+        prefs = _section(cfg, "user.preferences")
+        for task in cfg.track.tasks:
+            if task.name not in prefs:
+                raise ConfigError(
+                    f"`user.preferences` of participant {cfg.user.id} has no entry for task {task.name!r} "
+                    f"on track {cfg.track.name}; add `{task.name}: {{scale_pct: ..., delay_s: ...}}`."
+                )
 
 
 def _validate_device(cfg: DictConfig) -> None:
@@ -311,7 +334,7 @@ def _participant_id(cfg: DictConfig) -> str:
     from exorun.app.enroll import ID_PATTERN
 
     if OmegaConf.is_missing(cfg.user, "id"):
-        raise ConfigError("`user.id` is required for a real participant: pass user=human user.id=P07.")
+        raise ConfigError("`user.id` is required for a real participant: pass participant=human user.id=P07.")
     pid = _get(cfg, "user.id")
     if not isinstance(pid, str) or not ID_PATTERN.fullmatch(pid):
         raise ConfigError(
@@ -334,19 +357,12 @@ def _validate_human(cfg: DictConfig) -> None:
         )
 
 
-def _validate_simulated_user(cfg: DictConfig, track_tasks: list[str]) -> None:
-    _choice(cfg, "user.kind", ("simulated",))
+def _validate_simulated_user(cfg: DictConfig) -> None:
+    """A simulated participant's hidden profile (`user=p1`): only the simulator reads it."""
     _int(cfg, "user.patience_iterations", 1, 100)
-    for section in ("user.preferences", "user.body", "user.body.task_lean_deg", "user.perception", "user.speech"):
-        if not OmegaConf.is_dict(OmegaConf.select(cfg, section)):
-            raise ConfigError(f"`{section}` must be a section of keys, got {OmegaConf.select(cfg, section)!r}.")
-    prefs: Mapping[str, Any] = _get(cfg, "user.preferences")
-    for task in track_tasks:
-        if task not in prefs:
-            raise ConfigError(
-                f"`user.preferences` of participant {cfg.user.id} has no entry for task {task!r} "
-                f"on track {cfg.track.name}; add `{task}: {{scale_pct: ..., delay_s: ...}}`."
-            )
+    for name in ("user.preferences", "user.body", "user.body.task_lean_deg", "user.perception", "user.speech"):
+        _section(cfg, name)
+    for task in _get(cfg, "user.preferences"):
         _num(cfg, f"user.preferences.{task}.scale_pct", 0.0, SCALE_MAX_PCT)
         _num(cfg, f"user.preferences.{task}.delay_s", 0.0, DELAY_MAX_S)
     _num(cfg, "user.perception.scale_weight_per_pct", 0.0, 10.0, open_lo=True)

@@ -23,6 +23,7 @@ from rich.table import Table
 
 from exorun.errors import ExorunError
 from exorun.perception.asr import Utterance
+from exorun.session.ports import BaseParticipant
 from exorun.types import Params
 
 NASA_TLX = (
@@ -59,9 +60,9 @@ def parse_tlx(text: str) -> int:
     raise ValueError(f"{t!r}: type 0–100 in steps of 5")
 
 
-class HumanParticipant:
+class HumanParticipant(BaseParticipant):
     kind = "human"
-    patience_iterations = 10**9  # the participant and operator decide; framework.max_iterations caps
+    patience_iterations = None  # the participant and operator decide; framework.max_iterations caps
 
     def __init__(
         self,

@@ -1,33 +1,32 @@
-"""Build a session's components from a validated config. Each config group's `kind` picks
-a builder here, so a mock and the real part swap by config group, never by deep `if`s."""
+"""Build a session's components from a validated config.
+
+Each group that builds a component names its settings class with `_target_` (see
+`exorun.settings`): `settings(cfg, group).build(wiring)` makes it, so a mock and the real
+part swap by config group and nothing here knows their kinds. What stays here is the wiring
+between groups: the seed, the device's envelope for the VLM guard, the simulated world
+(built only when something simulated reads it), the transport tests inject, and the
+participant and tracker, which draw on several groups at once."""
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 from typing import Any
 
 from omegaconf import DictConfig, OmegaConf
 
-from exorun.bandit.arms import ArmGrid
-from exorun.bandit.context import ContextEncoder
+from exorun.app.config import settings
 from exorun.frameworks.base import Policy
-from exorun.frameworks.f3 import F3Policy
-from exorun.frameworks.recommender import ValueProposalPolicy
 from exorun.interpret.base import Interpreter
-from exorun.interpret.noisy import NoisyRulesInterpreter
-from exorun.interpret.rules import PitchThresholds, RulesInterpreter
-from exorun.perception.asr import TextSpeech
-from exorun.perception.camera import DirectorySource, FrameSource, ImageFileSource, NoCamera
-from exorun.sim.camera import SimCamera
 from exorun.records.store import ParticipantStore
 from exorun.session.session import Components, SessionSpec, TaskSpec
-from exorun.sim.device import SimExo
+from exorun.settings import Wiring
 from exorun.sim.participant import Perception, PhraseBank, SimulatedParticipant, SpeechStyle
 from exorun.sim.world import Body, SimWorld
 from exorun.tracking.mlflow_tracker import SQLITE_PREFIX, MlflowTracker, NullTracker
 from exorun.tracking.sync import BackgroundTracker
 from exorun.types import Params
+
+SIMULATED_HARDWARE = ("sim", "mock")  # the devices whose IMU reads the simulated world
 
 
 def session_spec(cfg: DictConfig) -> SessionSpec:
@@ -44,28 +43,36 @@ def session_spec(cfg: DictConfig) -> SessionSpec:
         task_walk_s=float(s.task_walk_s),
         trial_walk_s=float(s.trial_walk_s),
         recalibrate=bool(s.recalibrate),
-        sigkill_after_records=cfg.debug.sigkill_after_records,
         learn_from_all_frameworks=str(cfg.framework.learn_from) == "all",
     )
 
 
-def build_policy(cfg: DictConfig) -> Policy:
-    f = cfg.framework
-    if f.kind == "values":
-        return ValueProposalPolicy(str(f.name), bool(f.exemplars), bool(f.loop), int(f.max_iterations))
-    b = cfg.bandit
-    return F3Policy(
-        scale_grid=ArmGrid(*map(float, b.scale_range_pct), int(b.scale_arms)),
-        delay_grid=ArmGrid(*map(float, b.delay_range_s), int(b.delay_arms)),
-        encoder=ContextEncoder(tuple(b.context)),
-        alpha=float(b.alpha),
-        ridge=float(b.ridge),
-        mask_mode=str(b.mask),
-        credit=str(b.credit),
+def wiring(cfg: DictConfig, world: SimWorld | None = None, transport: Any = None) -> Wiring:
+    """What the components get from outside their own group."""
+    return Wiring(
         seed=int(cfg.seed),
-        loop=bool(cfg.framework.loop),
-        max_iterations=int(cfg.framework.max_iterations),
-        name=str(cfg.framework.name),
+        envelope=(float(cfg.hardware.scale_max_pct), float(cfg.hardware.delay_max_s)),
+        world=world,
+        transport=transport,
+        bandit=settings(cfg, "bandit"),
+    )
+
+
+def build_policy(cfg: DictConfig) -> Policy:
+    return settings(cfg, "framework").build(wiring(cfg))
+
+
+def build_interpreter(cfg: DictConfig, transport: Any = None) -> Interpreter:
+    return settings(cfg, "model").build(wiring(cfg, transport=transport))
+
+
+def needs_world(cfg: DictConfig) -> bool:
+    """A simulated participant walks it, `camera=sim` renders it, `hardware=sim|mock` reads
+    its IMU off it; a real participant on the real device with a real camera needs none."""
+    return (
+        cfg.participant.kind == "simulated"
+        or getattr(settings(cfg, "camera"), "NEEDS_WORLD", False)
+        or cfg.hardware.kind in SIMULATED_HARDWARE
     )
 
 
@@ -84,18 +91,21 @@ def build_world(cfg: DictConfig) -> SimWorld:
     )
 
 
-def build_participant(cfg: DictConfig, world: SimWorld) -> Any:
+def build_participant(cfg: DictConfig, world: SimWorld | None) -> Any:
+    """`user` says who, `participant` how they answer; a simulated one walks `world`."""
     u, ph = cfg.user, cfg.participant
     if ph.kind == "human":
         from exorun.app.console import HumanParticipant
 
         return HumanParticipant(
             str(u.id),
-            audio_source=build_audio_source(cfg),
+            audio_source=settings(cfg, "asr").audio_source(),
             tts=bool(ph.tts),
             questionnaire=bool(ph.questionnaire),
             world=world,
         )
+    if world is None:
+        raise ValueError("a simulated participant walks the simulated world: pass one")
     return SimulatedParticipant(
         participant_id=str(u.id),
         preferences={t: Params(float(p.scale_pct), float(p.delay_s)) for t, p in u.preferences.items()},
@@ -114,119 +124,16 @@ def build_participant(cfg: DictConfig, world: SimWorld) -> Any:
 
 
 def build_voice(cfg: DictConfig) -> Any:
+    """The simulated participant's espeak-ng voice (`participant.voice=espeak`), or None: text."""
     if cfg.participant.get("voice") != "espeak":
         return None
-    from exorun.sim.voice import EspeakVoice
-
-    e = cfg.participant.espeak
-    return EspeakVoice(str(e.voice), int(e.speed_wpm), int(e.pitch), e.noise_dbfs, seed=int(cfg.seed))
+    return settings(cfg, "participant.espeak").build(wiring(cfg))
 
 
-def build_audio_source(cfg: DictConfig) -> Any:
-    """Where a human participant's audio comes from (only with asr=whisper)."""
-    if cfg.asr.kind != "whisper":
-        return None
-    src = cfg.asr.source
-    from exorun.perception.audio_sources import MicrophoneSource, WavSource
+def build_device(cfg: DictConfig, world: SimWorld | None, run_dir: Path) -> Any:
+    from exorun.app import devices  # torch and python-can load only for the devices that need them
 
-    if src.kind == "wav":
-        return WavSource(str(src.path))
-    return MicrophoneSource(int(src.rate_hz), str(src.mode), float(src.seconds))
-
-
-def build_speech(cfg: DictConfig) -> Any:
-    a = cfg.asr
-    if a.kind == "text":
-        return TextSpeech()
-    from exorun.perception.asr import WhisperSpeech
-
-    return WhisperSpeech(
-        a.model,
-        str(a.device),
-        str(a.compute_type),
-        a.language,
-        int(a.beam_size),
-        bool(a.vad_filter),
-        float(a.silence_dbfs),
-        float(a.no_speech_threshold),
-        float(a.min_avg_logprob),
-        int(a.cpu_threads),
-    )
-
-
-def build_interpreter(cfg: DictConfig, transport: Any = None) -> Interpreter:
-    m = cfg.model
-    rules = RulesInterpreter(
-        PitchThresholds(float(m.slope_deg), float(m.gentle_deg), float(m.moderate_deg), float(m.steep_deg))
-    )
-    if m.kind == "rules":
-        return rules
-    if m.kind == "noisy_rules":
-        return NoisyRulesInterpreter(
-            rules,
-            seed=int(cfg.seed),
-            freeze_rate=float(m.freeze_rate),
-            ignore_imu_rate=float(m.ignore_imu_rate),
-            flip_rate=float(m.flip_rate),
-        )
-    from exorun.interpret.clients import OllamaChat, OpenAICompatChat, RetryPolicy  # httpx only when needed
-    from exorun.interpret.guarded import VlmInterpreter
-
-    retry = RetryPolicy(int(m.retries), float(m.backoff_s), float(m.backoff_max_s), float(m.deadline_s))
-    common = {
-        "timeout_s": float(m.timeout_s),
-        "retry": retry,
-        "allow_remote": bool(m.allow_remote),
-        "transport": transport,
-    }
-    client: Any
-    if m.kind == "ollama":
-        options = {
-            "temperature": float(m.temperature),
-            "seed": int(m.model_seed),
-            "num_predict": int(m.num_predict),
-        }
-        client = OllamaChat(str(m.base_url), str(m.name), options=options, keep_alive=str(m.keep_alive), **common)
-    else:
-        key = os.environ.get(str(m.api_key_env), "")
-        sampling = {
-            "temperature": float(m.temperature),
-            "seed": int(m.model_seed),
-            "max_tokens": int(m.num_predict),
-        }
-        headers = {"Authorization": f"Bearer {key}"} if key else None
-        client = OpenAICompatChat(str(m.base_url), str(m.name), sampling=sampling, headers=headers, **common)
-    return VlmInterpreter(
-        client,
-        rules,
-        fallback=str(m.fallback),
-        image_max_side=int(m.image_max_side),
-        jpeg_quality=int(m.jpeg_quality),
-        scale_range_pct=(0.0, float(cfg.hardware.scale_max_pct)),
-        delay_range_s=(0.0, float(cfg.hardware.delay_max_s)),
-        warm_up=bool(m.warm_up),
-    )
-
-
-def build_device(cfg: DictConfig, world: SimWorld, run_dir: Path) -> Any:
-    h = cfg.hardware
-    if h.kind == "sim":
-        return SimExo(world, float(h.imu_rate_hz), float(h.scale_max_pct), float(h.delay_max_s))
-    from exorun.app.devices import build_exo  # torch and python-can load only when needed
-
-    run_dir.mkdir(parents=True, exist_ok=True)
-    return build_exo(cfg, world, run_dir)
-
-
-def build_camera(cfg: DictConfig, world: SimWorld) -> FrameSource:
-    c = cfg.camera
-    if c.kind == "sim":
-        return SimCamera(world, int(c.size))
-    if c.kind == "file":
-        return ImageFileSource(str(c.path))
-    if c.kind == "directory":
-        return DirectorySource(str(c.path), bool(c.by_task))
-    return NoCamera()
+    return devices.build_device(cfg, world, run_dir)
 
 
 def build_tracker(cfg: DictConfig, run_dir: Path, launch_dir: Path, parent: Any = None, live: bool = False) -> Any:
@@ -285,7 +192,9 @@ def resolve_uri(uri: str, launch_dir: Path) -> str:
 
 
 def build_components(cfg: DictConfig, run_dir: Path, launch_dir: Path, parent_tracker: Any = None) -> Components:
-    world = build_world(cfg)
+    world = build_world(cfg) if needs_world(cfg) else None
+    parts = wiring(cfg, world)
+    speech = settings(cfg, "asr")
     store_root = Path(cfg.store.dir) if cfg.store.dir else run_dir / "participants"
     if not store_root.is_absolute():
         store_root = launch_dir / store_root
@@ -294,12 +203,12 @@ def build_components(cfg: DictConfig, run_dir: Path, launch_dir: Path, parent_tr
     return Components(
         participant=build_participant(cfg, world),
         device=build_device(cfg, world, run_dir),
-        camera=build_camera(cfg, world),
+        camera=settings(cfg, "camera").build(parts),
         interpreter=build_interpreter(cfg),
         policy=build_policy(cfg),
         store=store,
         tracker=build_tracker(cfg, run_dir, launch_dir, parent_tracker),
-        speech=build_speech(cfg),
-        keep_audio=bool(cfg.asr.keep_audio),
-        max_reprompts=int(cfg.asr.max_reprompts),
+        speech=speech.build(parts),
+        keep_audio=speech.keep_audio,
+        max_reprompts=speech.max_reprompts,
     )

@@ -36,6 +36,7 @@ from exorun.app.config import _bool, _choice, _get, _int, _num, validate
 from exorun.app.factory import build_components, build_participant, build_tracker, build_world, session_spec
 from exorun.app.ui import progress_bar
 from exorun.errors import ConfigError, CorruptFileError, RecordError
+from exorun.metrics.labels import short
 from exorun.records.jsonl import JsonlWriter, corrupt_file_error, inspect_json, read_json, read_jsonl
 from exorun.records.lock import DirLock
 from exorun.records.validate import check_oracle, check_record, check_study
@@ -43,6 +44,7 @@ from exorun.reports.figures import fig_comparison, fig_outcomes, fig_satisfactio
 from exorun.reports.report import render_report
 from exorun.reports.study_summary import episode_rows, summarize
 from exorun.reports.table import fmt
+from exorun.session.faults import injected_faults
 from exorun.session.session import Session
 from exorun.sim.population import draw_user
 from exorun.types import Params, keyed_rng
@@ -255,7 +257,9 @@ def run_study(
                         if not _started(run_dir):
                             OmegaConf.save(scfg, run_dir / "config.yaml", resolve=True)
                         parts = build_components(scfg, run_dir, launch_dir, parent_tracker=parent)
-                        session_records = Session(session_spec(scfg), parts, run_dir).run().records
+                        faults = injected_faults(scfg.debug.sigkill_after_records)
+                        session = Session(session_spec(scfg), parts, run_dir, record_listeners=faults)
+                        session_records = session.run().records
                 records += session_records
                 # A kill between a session's end and its oracle lines leaves some unscored: score those once.
                 _write_oracle(oracle, scfg, [r for r in session_records if r["record_id"] not in scored])
@@ -322,7 +326,8 @@ def write_study_outputs(
 
 def study_table(summary: dict[str, Any]) -> Table:
     table = Table(title=f"study {summary['study']['name']} · simulated participants", title_justify="left")
-    for col in ("fw", "lap", "episodes", "one-shot", "no-improve", "end Likert", "gain", "regret"):
+    keys = ("one_shot_rate", "no_improvement_rate", "mean_terminal_likert", "mean_within_episode_gain", "regret")
+    for col in ("fw", "lap", "episodes", *map(short, keys)):
         table.add_column(col, justify="right")
     for fw, laps in summary["frameworks"].items():
         for lap, m in laps.items():

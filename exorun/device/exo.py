@@ -1,15 +1,19 @@
 """The exoskeleton device: two AK80-9 motors on CAN, the TCN biotorque controller, the
 assistance law and its safety, driven by a control loop.
 
-`hardware=mock` runs all of it — codec, virtual CAN bus, simulated motors, controller — in
-accelerated simulated time; `hardware=exo` runs it on socketcan in real time. Either way
-the device is a context manager that always leaves zero torque and disabled motors behind.
+`ExoDevice` knows the motors, the controller, the IMU, the loop rate, the parameter envelope
+and its clock: real time (`hardware=exo` on socketcan) or accelerated (time just counts, as in
+`hardware=mock`, whose simulated rig wraps this very device). It knows nothing of what answers
+on the bus: whatever must happen between sending the commands and collecting the replies (a
+plant answering on a virtual bus) is the optional `before_collect` hook. Either way the device
+is a context manager that always leaves zero torque and disabled motors behind.
 """
 
 from __future__ import annotations
 
 import math
-import uuid
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -20,10 +24,21 @@ from exorun.control.loop import AssistController, ControlLoop
 from exorun.errors import DeviceFault
 from exorun.hardware.imu import ImuReader
 from exorun.hardware.motor import MotorPair
-from exorun.interpret.schema import TASKS
-from exorun.safety import HARD_TORQUE_LIMIT_NM, clamp_params
-from exorun.sim.motors import MotorBank, SimulatedAK80
+from exorun.safety import HARD_TORQUE_LIMIT_NM, check_envelope, clamp_params
 from exorun.types import ImuWindow, Params
+
+
+@dataclass(frozen=True)
+class DeviceCheckpoint:
+    """A checked `ExoDevice.checkpoint()`: the clock, the parameters, the ramp and the loop's
+    counters (None: written before the counters were carried)."""
+
+    t_s: float
+    params: Params
+    ramp_start: Params
+    ramp_target: Params
+    ramp_t0_s: float
+    counters: tuple[int, int, float, list[str]] | None
 
 
 class ExoDevice:
@@ -36,11 +51,14 @@ class ExoDevice:
         scale_max_pct: float,
         delay_max_s: float,
         realtime: bool,
-        sim_motors: list[SimulatedAK80] | None = None,
         can_log: can.Listener | None = None,
-        extra_buses: list[can.BusABC] | None = None,
-        kind: str = "mock",
+        buses: Sequence[can.BusABC] = (),
+        before_collect: Callable[[float], None] | None = None,
     ):
+        """`buses`: further buses to shut down on exit (the motors' own always is);
+        `before_collect(now_s)`: called after each command (and after enable and disable),
+        before the replies are collected."""
+        check_envelope(scale_max_pct, delay_max_s)  # refused at construction, never trimmed
         self.motors = motors
         self.controller = controller
         self.imu = imu
@@ -48,32 +66,20 @@ class ExoDevice:
         self.scale_max_pct = scale_max_pct
         self.delay_max_s = delay_max_s
         self.realtime = realtime
-        self.sim_motors = sim_motors or []
         self.can_log = can_log
-        self.extra_buses = extra_buses or []
-        self.kind = kind
-        self.bank = MotorBank(self.sim_motors[0].bus, self.sim_motors) if self.sim_motors else None
+        self.buses = list(buses)
+        self.before_collect = before_collect
         self.now_s = 0.0
         self.params = Params(0.0, 0.0)
         self.enabled = False
-        # The simulated wearer's walking so far as (task, control ticks) runs: the gait stream's
-        # position is a function of it, so a resumed session replays it (see `restore`).
-        self.walked: list[tuple[str, int]] = []
-        self.loop = ControlLoop(
-            controller,
-            motors,
-            imu.read,
-            rate_hz,
-            before_collect=self._advance_world if self.sim_motors else None,
-        )
+        self.loop = ControlLoop(controller, motors, imu.read, rate_hz, before_collect=before_collect)
         motors.clock = lambda: self.now_s if not realtime else self.loop.clock()
 
     # -- lifecycle ------------------------------------------------------------------------
     def __enter__(self) -> ExoDevice:
         try:
             self.motors.enable()
-            if self.sim_motors:
-                self._advance_world(self.now_s)
+            self._before_collect()
             self.motors.collect(timeout_s=0.2)  # both motors answer before any torque is sent
         except BaseException:
             self.__exit__()
@@ -84,19 +90,18 @@ class ExoDevice:
         return self
 
     def __exit__(self, *exc: object) -> None:
-        """Fade to zero, disable, close the CAN log — on every exit, error or not."""
+        """Fade to zero, disable, close the CAN log and the buses — on every exit, error or not."""
         try:
             self.now_s = self.loop.fade_out(self.now_s)
         finally:
             try:
                 self.motors.disable()
-                if self.sim_motors:
-                    self._advance_world(self.now_s)
+                self._before_collect()
             finally:
                 self.enabled = False
                 if self.can_log is not None:
                     self.can_log.stop()
-                for bus in [self.motors.bus, *self.extra_buses]:
+                for bus in [self.motors.bus, *self.buses]:
                     bus.shutdown()
 
     # -- what the session does ----------------------------------------------------------
@@ -124,7 +129,7 @@ class ExoDevice:
 
     def state(self) -> dict[str, Any]:
         return {
-            "kind": self.kind,
+            "kind": "exo",
             "enabled": self.enabled,
             "t_s": round(self.now_s, 3),
             **self.params.to_dict(),
@@ -136,73 +141,64 @@ class ExoDevice:
 
     # -- resume ---------------------------------------------------------------------------
     def checkpoint(self) -> dict[str, Any] | None:
-        """What decides the rest of a simulated session: the clock, the parameter ramp and the
-        gait walked so far; and the loop's counters, so a resumed run's summary counts the ticks
-        and torque of the process before the kill too. None in real time: a real clock and
-        wearer cannot be rewound."""
-        if not self.sim_motors or self.realtime:
+        """What decides the rest of an accelerated-clock session: the clock and the parameter
+        ramp; and the loop's counters, so a resumed run's summary counts the ticks and torque of
+        the process before the kill too. None in real time: a real clock cannot be rewound."""
+        if self.realtime:
             return None
         ramp = self.controller.ramp
         return {
             "t_s": self.now_s,
             "params": self.params.to_dict(),
             "ramp": {"start": ramp.start.tolist(), "target": ramp.target.tolist(), "t0_s": ramp.t0},
-            "walked": [list(run) for run in self.walked],
             "stats": self.loop.stats.counters(),
         }
 
     def restore(self, saved: dict[str, Any]) -> None:
-        """Continue a fresh simulated device from `checkpoint()`'s state. The gait is replayed
-        through the IMU reader (no control loop: fast); the controller's filters and the motors
-        start from rest and settle within a few strides, which no record depends on.
+        """Continue a fresh device from `checkpoint()`'s state: `read_checkpoint`, then `resume`."""
+        if self.loop.stats.ticks:
+            raise RuntimeError("a device restores a checkpoint only before it has walked")
+        self.resume(self.read_checkpoint(saved))
+
+    def read_checkpoint(self, saved: dict[str, Any]) -> DeviceCheckpoint:
+        """`checkpoint()`'s clock, parameters, ramp and counters, checked (DeviceFault if not).
 
         The ramp is written straight into the controller, past `apply`'s clamp, so everything
         is checked first and a checkpoint outside the envelope is refused, never clamped: it
         is not what this device wrote, and a silently corrected one would not resume exactly.
         """
-        if self.walked:
-            raise RuntimeError("a device restores a checkpoint only before it has walked")
         try:
             t_s = _clock(saved["t_s"])
             params = self._in_envelope(Params.from_dict(saved["params"]))
             ramp_saved = saved["ramp"]
             start, target = (self._in_envelope(Params(*map(float, ramp_saved[k]))) for k in ("start", "target"))
             t0_s = _clock(ramp_saved["t0_s"])
-            walked = [(str(task), int(ticks)) for task, ticks in saved["walked"]]
             # Optional: checkpoints written before the counters were carried have none.
             counters = _counters(saved["stats"]) if "stats" in saved else None
         except (KeyError, TypeError, ValueError) as exc:
-            raise DeviceFault(
-                f"refusing a malformed device checkpoint ({type(exc).__name__}: {exc}); torque stays at zero"
-            ) from None
-        # Every tick walked advanced the clock by 1 / rate_hz: a longer gait was never walked here.
-        if t0_s > t_s or sum(t for _, t in walked) > t_s * self.rate_hz + len(walked):
-            raise DeviceFault(
-                f"refusing a device checkpoint whose ramp or gait is ahead of its clock (t_s = {t_s}); "
-                "torque stays at zero"
-            )
-        if any(ticks < 0 or task not in TASKS for task, ticks in walked):
-            raise DeviceFault(
-                f"refusing a device checkpoint with a gait no wearer walks ({walked}); torque stays at zero"
-            )
-        # The same bound as the gait's: the loop cannot have ticked more often than its clock allows.
-        if counters is not None and counters[0] > t_s * self.rate_hz + len(walked):
+            raise malformed_checkpoint(exc) from None
+        if t0_s > t_s:
+            raise ahead_of_clock(t_s)
+        return DeviceCheckpoint(t_s, params, start, target, t0_s, counters)
+
+    def resume(self, saved: DeviceCheckpoint, slack_ticks: int = 1) -> None:
+        """Continue from a checked checkpoint. The controller's filters and the motors start
+        from rest and settle within a few strides, which no record depends on.
+
+        The loop cannot have ticked more often than its clock allows: each run of ticks advanced
+        the clock by ticks / rate_hz, to float rounding, which `slack_ticks` (one per run) absorbs."""
+        counters = saved.counters
+        if counters is not None and counters[0] > saved.t_s * self.rate_hz + slack_ticks:
             raise DeviceFault(
                 f"refusing a device checkpoint whose loop counted {counters[0]} ticks, more than its clock "
-                f"(t_s = {t_s}) allows; torque stays at zero"
+                f"(t_s = {saved.t_s}) allows; torque stays at zero"
             )
-        world = self.imu.world  # the mock's IMU reads the simulated wearer (GaitImuReader)
-        for task, ticks in walked:
-            world.enter(task, world.scene.environment)
-            for _ in range(ticks):
-                self.imu.read(0.0)
-            self.walked.append((task, ticks))
-        self.now_s = t_s
-        self.params = params
+        self.now_s = saved.t_s
+        self.params = saved.params
         ramp = self.controller.ramp
-        ramp.start = np.array([start.scale_pct, start.delay_s])
-        ramp.target = np.array([target.scale_pct, target.delay_s])
-        ramp.t0 = t0_s
+        ramp.start = np.array([saved.ramp_start.scale_pct, saved.ramp_start.delay_s])
+        ramp.target = np.array([saved.ramp_target.scale_pct, saved.ramp_target.delay_s])
+        ramp.t0 = saved.ramp_t0_s
         # The watchdogs measure silence from the last sample and reply: both are "now".
         self.loop.last_imu_s = self.loop.last_reply_s = self.now_s
         if counters is not None:  # last: a refused checkpoint leaves the counters as they were
@@ -226,32 +222,27 @@ class ExoDevice:
     def _run(self, duration_s: float) -> None:
         self._raise_if_faulted()
         start = self.loop.clock() if self.realtime else self.now_s
-        ticks = self.loop.stats.ticks
         self.now_s = self.loop.run_for(duration_s, start, self.realtime)
-        if self.sim_motors:
-            self._note_walk(self.loop.stats.ticks - ticks)
         self._raise_if_faulted()
 
-    def _note_walk(self, ticks: int) -> None:
-        task = self.imu.world.scene.task
-        if self.walked and self.walked[-1][0] == task:
-            ticks += self.walked.pop()[1]
-        self.walked.append((task, ticks))
+    def _before_collect(self) -> None:
+        """Whatever answers on the bus gets its turn after enable and disable too."""
+        if self.before_collect is not None:
+            self.before_collect(self.now_s)
 
     def _raise_if_faulted(self) -> None:
         if self.loop.faulted:
             raise DeviceFault(f"device fault: {self.loop.faulted}; torque faded to zero, motors will be disabled")
 
-    def _advance_world(self, now_s: float) -> None:
-        """Simulated physics between a command and its reply: the motors read the bus, answer,
-        and move with the wearer's hip."""
-        angle, velocity = self.imu.hip()
-        dt = 1.0 / self.rate_hz
-        assert self.bank is not None
-        self.bank.poll(now_s)
-        for m, spec in zip(self.sim_motors, self.motors.motors, strict=True):
-            i = 0 if spec.side == "right" else 1
-            m.step(dt, now_s, spec.sign * angle[i], spec.sign * velocity[i])
+
+def malformed_checkpoint(exc: Exception) -> DeviceFault:
+    return DeviceFault(f"refusing a malformed device checkpoint ({type(exc).__name__}: {exc}); torque stays at zero")
+
+
+def ahead_of_clock(t_s: float) -> DeviceFault:
+    return DeviceFault(
+        f"refusing a device checkpoint whose ramp or gait is ahead of its clock (t_s = {t_s}); torque stays at zero"
+    )
 
 
 def _clock(value: Any) -> float:
@@ -277,11 +268,6 @@ def _counters(value: Any) -> tuple[int, int, float, list[str]]:
     if not isinstance(faults, list) or not all(isinstance(f, str) for f in faults):
         raise TypeError(f"faults {faults!r} is not a list of texts")
     return ticks, missed, torque, list(faults)
-
-
-def virtual_channel(prefix: str = "exorun") -> str:
-    """A private virtual CAN channel per device, so parallel sessions never share a bus."""
-    return f"{prefix}-{uuid.uuid4().hex[:12]}"
 
 
 def socketcan_is_up(channel: str) -> bool:

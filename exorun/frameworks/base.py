@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 from typing import Any, Protocol
 
 from exorun.interpret.schema import Interpretation
+from exorun.settings import Option, boolean, choice, integer, matching
 from exorun.types import Params
 
 
@@ -48,3 +49,16 @@ def likert_reward(likert: int) -> float:
     if not 1 <= int(likert) <= 7:
         raise ValueError(f"Likert rating must be 1..7, got {likert!r}")
     return (int(likert) - 4) / 3.0
+
+
+@dataclass(frozen=True, kw_only=True)
+class FrameworkSettings(Option):
+    """The keys every `framework=` option has; subclasses build their policy."""
+
+    SECTION = "framework"
+    USES_BANDIT = False  # learns with the `bandit` group's LinUCB bandits
+
+    name: str = matching(r"[A-Za-z0-9_-]{1,32}", "use 1–32 letters, digits, - or _ (it names runs and records).")
+    loop: bool = boolean()  # iterate while the rating is below threshold
+    max_iterations: int = integer(1, 100)
+    learn_from: str = choice("own", "all")  # the session's history filter (see `session_spec`)

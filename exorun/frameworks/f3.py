@@ -6,15 +6,18 @@ The interpreter's direction only masks arms; the rating alone trains the bandits
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from exorun.bandit.arms import ArmGrid
+from exorun.bandit.arms import MASK_MODES, ArmGrid
 from exorun.bandit.context import ContextEncoder
 from exorun.bandit.linucb import LinUCB
-from exorun.frameworks.base import Decision
+from exorun.bandit.settings import CREDITS, BanditSettings
+from exorun.frameworks.base import Decision, FrameworkSettings
 from exorun.interpret.schema import Interpretation
+from exorun.settings import Wiring
 from exorun.types import Params, keyed_rng
 
 PARAMS = ("scale", "delay")
@@ -30,6 +33,7 @@ def acted_parameters(parameters_to_change: str) -> tuple[str, ...]:
 class F3Policy:
     def __init__(
         self,
+        *,
         scale_grid: ArmGrid,
         delay_grid: ArmGrid,
         encoder: ContextEncoder,
@@ -42,8 +46,10 @@ class F3Policy:
         max_iterations: int = 6,
         name: str = "f3",
     ):
-        if credit not in ("acted", "both"):
-            raise ValueError(f"credit must be 'acted' or 'both', got {credit!r}")
+        if credit not in CREDITS:
+            raise ValueError(f"credit must be one of {CREDITS}, got {credit!r}")
+        if mask_mode not in MASK_MODES:
+            raise ValueError(f"mask_mode must be one of {MASK_MODES}, got {mask_mode!r}")
         self.name = name
         self.asks_values = False
         self.loop = loop
@@ -108,3 +114,29 @@ class F3Policy:
         value = {"scale": after["scale_pct"], "delay": after["delay_s"]}
         for p in self._credited(interpretation["parameters_to_change"]):
             self.bandits[p].update(x, self.grids[p].nearest(value[p]), record["reward"])
+
+
+@dataclass(frozen=True, kw_only=True)
+class F3Settings(FrameworkSettings):
+    """`framework=f3|f3_single`: the `bandit` group's LinUCB bandits choose; the loop iterates."""
+
+    KIND = "bandit"
+    USES_BANDIT = True
+
+    def build(self, wiring: Wiring) -> F3Policy:
+        b: BanditSettings | None = wiring.bandit
+        if b is None:
+            raise ValueError("F3 learns with the `bandit` group: pass its settings as Wiring.bandit")
+        return F3Policy(
+            scale_grid=b.scale_grid(),
+            delay_grid=b.delay_grid(),
+            encoder=b.encoder(),
+            alpha=b.alpha,
+            ridge=b.ridge,
+            mask_mode=b.mask,
+            credit=b.credit,
+            seed=wiring.seed,
+            loop=self.loop,
+            max_iterations=self.max_iterations,
+            name=self.name,
+        )

@@ -8,10 +8,13 @@ correction (`max_iterations=2`); the "F2 with the full loop" ablation only raise
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import Any
 
-from exorun.frameworks.base import Decision, is_freeze
+from exorun.errors import ConfigError
+from exorun.frameworks.base import Decision, FrameworkSettings, is_freeze
 from exorun.interpret.schema import Interpretation
+from exorun.settings import Wiring, boolean
 from exorun.types import Params
 
 
@@ -25,7 +28,7 @@ def best_exemplar(history: Sequence[dict[str, Any]], task: str) -> dict[str, Any
 
 
 class ValueProposalPolicy:
-    def __init__(self, name: str, exemplars: bool, loop: bool, max_iterations: int):
+    def __init__(self, name: str, *, exemplars: bool, loop: bool, max_iterations: int):
         self.name = name
         self.use_exemplars = exemplars
         self.loop = loop
@@ -55,3 +58,21 @@ class ValueProposalPolicy:
 
     def learn(self, record: dict[str, Any]) -> None:
         self._history.append(record)
+
+
+@dataclass(frozen=True, kw_only=True)
+class ValuesSettings(FrameworkSettings):
+    """`framework=f1|f2|f2_loop`: the interpreter proposes absolute values."""
+
+    KIND = "values"
+
+    exemplars: bool = boolean()  # show the best-rated prior interaction for the task (F2)
+
+    def check(self) -> None:
+        if not self.loop and self.max_iterations != 1:
+            raise ConfigError(f"`{self.key('max_iterations')}` must be 1 when `{self.key('loop')}` is false.")
+
+    def build(self, wiring: Wiring) -> ValueProposalPolicy:
+        return ValueProposalPolicy(
+            self.name, exemplars=self.exemplars, loop=self.loop, max_iterations=self.max_iterations
+        )

@@ -1,13 +1,13 @@
 """Where the controller's inputs come from: per tick, 14 values per side and the pelvis
 accelerometer. A lab's IMU/encoder board plugs in its own reader (`hardware.imu._target_`); the
-simulation's is `exorun.sim.gait_imu.GaitImuReader`."""
+mock rig's is the simulated wearer's gait (`exorun.sim.gait_imu.GaitImuReader`). The device only
+ever calls `read`."""
 
 from __future__ import annotations
 
 from typing import Protocol
 
 import numpy as np
-
 
 
 class ImuReader(Protocol):

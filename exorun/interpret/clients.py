@@ -59,6 +59,7 @@ class _HttpChat:
         self,
         base_url: str,
         model: str,
+        *,
         timeout_s: float,
         retry: RetryPolicy,
         allow_remote: bool = False,

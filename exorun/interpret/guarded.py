@@ -77,6 +77,7 @@ class VlmInterpreter:
         self,
         client: ChatClient,
         rules: RulesInterpreter,
+        *,
         fallback: str = "rules",
         image_max_side: int = 448,
         jpeg_quality: int = 85,

@@ -11,10 +11,12 @@ injected at configurable rates so their effect on each framework can be studied 
 from __future__ import annotations
 
 import dataclasses
+from dataclasses import dataclass
 
 from exorun.interpret.base import InterpreterInput, InterpreterOutput
-from exorun.interpret.rules import RulesInterpreter
+from exorun.interpret.rules import RulesInterpreter, RulesSettings
 from exorun.interpret.schema import validate_interpretation
+from exorun.settings import Wiring, probability
 from exorun.types import keyed_rng
 
 _FLIP = {
@@ -31,6 +33,7 @@ class NoisyRulesInterpreter:
     def __init__(
         self,
         base: RulesInterpreter,
+        *,
         seed: int,
         freeze_rate: float,
         ignore_imu_rate: float,
@@ -62,3 +65,23 @@ class NoisyRulesInterpreter:
             reply["scale_pct"], reply["delay_s"] = request.current.scale_pct, request.current.delay_s
             notes.append("injected: freeze")
         return InterpreterOutput(validate_interpretation(reply), out.latency_s, (*out.notes, *notes))
+
+
+@dataclass(frozen=True, kw_only=True)
+class NoisyRulesSettings(RulesSettings):
+    """`model=noisy_rules`: the rules' thresholds plus the rate of each injected failure."""
+
+    KIND = "noisy_rules"
+
+    freeze_rate: float = probability()
+    ignore_imu_rate: float = probability()
+    flip_rate: float = probability()
+
+    def build(self, wiring: Wiring) -> NoisyRulesInterpreter:
+        return NoisyRulesInterpreter(
+            self.rules(),
+            seed=wiring.seed,
+            freeze_rate=self.freeze_rate,
+            ignore_imu_rate=self.ignore_imu_rate,
+            flip_rate=self.flip_rate,
+        )

@@ -16,12 +16,15 @@ from __future__ import annotations
 import re
 import time
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
+from exorun.errors import ConfigError
 from exorun.interpret.base import InterpreterInput, InterpreterOutput
 from exorun.interpret.schema import EXERTIONS, validate_interpretation
 from exorun.interpret.values import propose_values
+from exorun.settings import Option, Wiring, number
 from exorun.types import Frame
 
 # (parameter, direction, pattern); the first delay cue and the first scale cue found win.
@@ -145,6 +148,37 @@ class RulesInterpreter:
             reply["scale_pct"], reply["delay_s"] = proposed.scale_pct, proposed.delay_s
         interpretation = validate_interpretation(reply)
         return InterpreterOutput(interpretation, time.perf_counter() - t0, tuple(notes))
+
+
+def _degrees() -> Any:
+    """An angle threshold, in degrees."""
+    return number(0.0, 45.0, open_lo=True)
+
+
+@dataclass(frozen=True, kw_only=True)
+class RulesSettings(Option):
+    """`model=rules`; every other interpreter extends it (the VLMs fall back on the rules)."""
+
+    SECTION = "model"
+    KIND = "rules"
+
+    slope_deg: float = _degrees()  # |relative pitch| above this is not level ground
+    gentle_deg: float = _degrees()
+    moderate_deg: float = _degrees()
+    steep_deg: float = _degrees()
+
+    def check(self) -> None:
+        if not self.gentle_deg < self.moderate_deg < self.steep_deg:
+            raise ConfigError(
+                f"the grade thresholds must rise: `model.gentle_deg` ({self.gentle_deg}) < `model.moderate_deg` "
+                f"({self.moderate_deg}) < `model.steep_deg` ({self.steep_deg})."
+            )
+
+    def rules(self) -> RulesInterpreter:
+        return RulesInterpreter(PitchThresholds(self.slope_deg, self.gentle_deg, self.moderate_deg, self.steep_deg))
+
+    def build(self, wiring: Wiring) -> RulesInterpreter:
+        return self.rules()
 
 
 def _grade(abs_pitch_deg: float, th: PitchThresholds) -> str:

@@ -14,6 +14,18 @@ from typing import Any, Protocol
 
 from exorun.errors import ConfigError
 from exorun.perception.audio import WHISPER_RATE_HZ, Audio, resample
+from exorun.settings import (
+    Option,
+    Settings,
+    Wiring,
+    boolean,
+    choice,
+    file_path,
+    integer,
+    number,
+    section,
+    text,
+)
 
 
 @dataclass(frozen=True)
@@ -34,6 +46,10 @@ class Heard:
 
 
 class Speech(Protocol):
+    """A speech front-end: what a participant gave, as text the session can interpret."""
+
+    name: str  # recorded as the record's `speech.source`
+
     def listen(self, utterance: Utterance) -> Heard: ...
 
 
@@ -69,7 +85,8 @@ class WhisperSpeech:
 
     def __init__(
         self,
-        model: str | None,
+        model: str | None = None,
+        *,
         device: str = "cpu",
         compute_type: str = "int8",
         language: str | None = "en",
@@ -141,3 +158,87 @@ class WhisperSpeech:
         if utterance.audio is None:  # typed feedback on a speech session
             return TextSpeech().listen(utterance)
         return self.transcribe(utterance.audio)
+
+
+# -- the `asr` group's options (see exorun.settings) ----------------------------------------------
+
+
+@dataclass(frozen=True, kw_only=True)
+class TextSpeechSettings(Option):
+    """`asr=text`: feedback arrives as text. `keep_audio` and `max_reprompts` are the
+    session's, for every `asr` option."""
+
+    SECTION = "asr"
+    KIND = "text"
+
+    keep_audio: bool = boolean()  # keep each utterance's WAV under <run dir>/audio/
+    max_reprompts: int = integer(0, 20)  # blank or unintelligible feedback is asked again this often
+
+    def audio_source(self) -> Any:
+        """Where a human participant's audio comes from: nowhere, feedback is typed."""
+        return None
+
+    def build(self, wiring: Wiring) -> TextSpeech:
+        return TextSpeech()
+
+
+@dataclass(frozen=True, kw_only=True)
+class AudioSourceSettings(Settings):
+    """`asr.source`: a human participant's microphone, or WAV files replayed in order."""
+
+    SECTION = "asr.source"
+
+    kind: str = choice("microphone", "wav")
+    mode: str = choice("push_to_talk", "fixed")  # microphone: Enter starts and stops, or fixed-length
+    seconds: float = number(0.0, 600.0, open_lo=True)
+    rate_hz: int = integer(8000, 192_000)
+    path: str | None = file_path("/path/to/wavs", nullable=True)
+
+    def check(self) -> None:
+        if self.kind == "wav" and self.path is None:
+            raise ConfigError(
+                "`asr.source.path` is required with asr.source.kind=wav: pass asr.source.path=/path/to/wavs."
+            )
+
+    def build(self, wiring: Wiring) -> Any:
+        from exorun.perception.audio_sources import MicrophoneSource, WavSource  # sounddevice only when needed
+
+        if self.kind == "wav":
+            return WavSource(str(self.path))
+        return MicrophoneSource(self.rate_hz, self.mode, self.seconds)
+
+
+@dataclass(frozen=True, kw_only=True)
+class WhisperSettings(TextSpeechSettings):
+    """`asr=whisper`: faster-whisper, loaded from a local CTranslate2 model (nothing is downloaded)."""
+
+    KIND = "whisper"
+
+    model: str | None = file_path("/models/faster-whisper-medium.en", nullable=True)  # null: the offline tiny.en
+    device: str = choice("cpu", "cuda", "auto")
+    compute_type: str = choice("int8", "int8_float16", "int8_float32", "float16", "float32", "default")
+    language: str | None = text(nullable=True)  # null: detected
+    beam_size: int = integer(1, 20)
+    vad_filter: bool = boolean()
+    cpu_threads: int = integer(0, 256)  # 0: CTranslate2's default
+    silence_dbfs: float = number(-120.0, 0.0)
+    no_speech_threshold: float = number(0.0, 1.0)
+    min_avg_logprob: float = number(-20.0, 0.0)
+    source: AudioSourceSettings = section(AudioSourceSettings)  # noqa: RUF009 (a dataclasses.field)
+
+    def audio_source(self) -> Any:
+        return self.source.build(Wiring())
+
+    def build(self, wiring: Wiring) -> WhisperSpeech:
+        return WhisperSpeech(
+            self.model,
+            device=self.device,
+            compute_type=self.compute_type,
+            language=self.language,
+            beam_size=self.beam_size,
+            vad_filter=self.vad_filter,
+            silence_dbfs=self.silence_dbfs,
+            no_speech_threshold=self.no_speech_threshold,
+            min_avg_logprob=self.min_avg_logprob,
+            cpu_threads=self.cpu_threads,
+        )

@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 
 from exorun.perception.asr import Utterance
+from exorun.session.ports import BaseParticipant
 from exorun.sim.world import SimWorld
 from exorun.types import Params, keyed_rng
 
@@ -44,7 +45,7 @@ class PhraseBank:
     large: Sequence[str]
 
 
-class SimulatedParticipant:
+class SimulatedParticipant(BaseParticipant):
     """Stands in for a person. `preferences` never leave this object."""
 
     kind = "simulated"

@@ -7,17 +7,20 @@ from __future__ import annotations
 import shutil
 import subprocess
 import tempfile
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from exorun.errors import ConfigError
 from exorun.perception.audio import Audio, read_wav
+from exorun.settings import Settings, Wiring, integer, number, text
 
 
 class EspeakVoice:
     def __init__(
         self,
+        *,
         voice: str = "en-us",
         speed_wpm: int = 160,
         pitch: int = 50,
@@ -59,3 +62,20 @@ class EspeakVoice:
             noise = self.rng.normal(0, 10 ** (self.noise_dbfs / 20), audio.samples.shape).astype(np.float32)
             audio = Audio(audio.samples + noise, audio.rate_hz)
         return audio
+
+
+@dataclass(frozen=True, kw_only=True)
+class EspeakSettings(Settings):
+    """`participant.espeak`: the voice of a simulated participant with `participant.voice=espeak`."""
+
+    SECTION = "participant.espeak"
+
+    voice: str = text()  # an espeak-ng voice name
+    speed_wpm: int = integer(80, 450)
+    pitch: int = integer(0, 99)
+    noise_dbfs: float | None = number(-120.0, 0.0, nullable=True)  # room noise added; null: none
+
+    def build(self, wiring: Wiring) -> EspeakVoice:
+        return EspeakVoice(
+            voice=self.voice, speed_wpm=self.speed_wpm, pitch=self.pitch, noise_dbfs=self.noise_dbfs, seed=wiring.seed
+        )

@@ -27,8 +27,6 @@ import fcntl
 import json
 import os
 import queue
-import re
-import signal
 import subprocess
 import threading
 import time
@@ -40,19 +38,9 @@ from typing import Any
 
 from omegaconf import DictConfig, OmegaConf
 
-from exorun.errors import CorruptFileError, ExorunError
+from exorun.errors import ExorunError
+from exorun.tracking.manifest import RUN_ID_FILE, kill_point, mark_synced, read_run_id, write_manifest
 
-RUN_ID_FILE = "mlflow_run_id"
-KILL_AT_ENV = "EXORUN_SYNC_KILL_AT"
-KILL_POINTS = (
-    "after_create_run",  # the run exists, its id is on disk, it has no params yet
-    "after_params",  # params logged, no metrics
-    "after_metrics_batch",  # the first metric batch is in, the rest (laps) is not
-    "before_set_terminated",  # everything logged, the run still RUNNING
-    "before_mark_synced",  # the run is complete in MLflow, mlflow_sync.json not yet written
-)
-# MLflow's stores name runs by uuid4().hex; anything else in the file is damage.
-_RUN_ID = re.compile(r"[0-9a-f]{32}")
 MetricRow = tuple[str, float, int, int]  # key, value, timestamp (ms), step
 
 _prefetch: threading.Thread | None = None
@@ -121,13 +109,6 @@ class StoreError(ExorunError):
     """The MLflow store cannot be opened; the message names it and says what to do."""
 
 
-def kill_point(name: str) -> None:
-    """Test-only: SIGKILL this process here when `EXORUN_SYNC_KILL_AT` names this point."""
-    assert name in KILL_POINTS, name
-    if os.environ.get(KILL_AT_ENV) == name:
-        os.kill(os.getpid(), signal.SIGKILL)
-
-
 @contextlib.contextmanager
 def store_lock(uri: str) -> Iterator[None]:
     """Hold an exclusive `flock` on `<db>.lock` beside a SQLite store (a no-op for other
@@ -189,18 +170,6 @@ def store_error(db: Path, exc: Exception) -> StoreError:
         f"MLflow could not open its store {db}: {first_line}. The run's records are intact on disk; once "
         "the store opens again (or after moving it aside for a fresh one), `exorun-sync <run dir>` logs them."
     )
-
-
-def read_run_id(path: Path) -> str:
-    """The id in `mlflow_run_id`, or `CorruptFileError` when the file holds anything else."""
-    text = path.read_text(encoding="utf-8", errors="replace").strip()
-    if not _RUN_ID.fullmatch(text):
-        raise CorruptFileError(
-            f"{path} is invalid: it should hold one MLflow run id (32 hex digits) but holds {text[:40]!r}"
-            f"{' (truncated?)' if re.fullmatch(r'[0-9a-f]{0,31}', text) else ''}. Delete it and run "
-            f"`exorun-sync {path.parent}`: the sync finds the run by its session_id tag, or logs it anew."
-        )
-    return text
 
 
 def experiment_id(client: Any, uri: str, name: str) -> str:
@@ -323,7 +292,6 @@ class MlflowTracker:
         self._worker.join(timeout_s)
         if self.launch_dir is not None and self.complete:
             from exorun.records.jsonl import iter_jsonl
-            from exorun.tracking.sync import mark_synced
 
             iterations = sum(1 for _ in iter_jsonl(self.run_dir / "interactions.jsonl"))
             mark_synced(self.run_dir, self.run_id, status, self.uri, iterations)
@@ -348,8 +316,6 @@ class MlflowTracker:
         """What `exorun-sync` needs to log this run again from its files (sessions only)."""
         if self.launch_dir is None:
             return
-        from exorun.tracking.sync import write_manifest
-
         if session_id is not None:
             self.tags["session_id"] = session_id
         write_manifest(self, status)

@@ -27,93 +27,23 @@ import os
 import subprocess
 import sys
 from collections.abc import Iterator, Mapping
-from datetime import UTC, datetime
 from pathlib import Path
-from typing import Any, Protocol
+from typing import Any
 
 from omegaconf import OmegaConf
 
 from exorun.errors import ConfigError, CorruptFileError, ExorunError
-from exorun.records.jsonl import Problem, read_json, write_json_atomic
-from exorun.records.validate import MANIFEST_STATUSES, check_manifest
-from exorun.tracking.mlflow_tracker import RUN_ID_FILE, kill_point, read_run_id
+from exorun.tracking.manifest import (
+    LOG,
+    MANIFEST,
+    RUN_ID_FILE,
+    mark_synced,
+    read_manifest,
+    read_run_id,
+    read_sync_marker,
+    write_manifest,
+)
 from exorun.tracking.remote import check_uri
-
-MANIFEST = "mlflow.json"
-DONE = "mlflow_sync.json"
-LOG = "mlflow_sync.log"
-
-
-class Tracked(Protocol):
-    """What a tracker knows about its run (both `MlflowTracker` and `BackgroundTracker`)."""
-
-    run_dir: Path
-    uri: str
-    experiment: str
-    run_name: str
-    tags: dict[str, str]
-    launch_dir: Path | None
-
-
-def write_manifest(run: Tracked, status: str) -> None:
-    """`mlflow.json`: what a sync needs to log the run from its files. Written atomically
-    (rename), so a sync never reads half of it; a run that (re)starts is no longer synced."""
-    run.run_dir.mkdir(parents=True, exist_ok=True)
-    if status == "RUNNING":
-        (run.run_dir / DONE).unlink(missing_ok=True)
-    manifest = {
-        "uri": run.uri,
-        "experiment": run.experiment,
-        "run_name": run.run_name,
-        "tags": dict(run.tags),
-        "launch_dir": str(run.launch_dir),
-        "status": status,
-    }
-    write_json_atomic(run.run_dir / MANIFEST, manifest)
-
-
-def read_manifest(run_dir: Path) -> dict[str, Any]:
-    """`mlflow.json`, validated: anything wrong with it is a `CorruptFileError` naming it."""
-    return read_json(run_dir / MANIFEST, check=check_manifest)
-
-
-def check_sync_marker(done: dict[str, Any]) -> list[Problem]:
-    """What `mark_synced` writes; extra keys are allowed (a newer exorun may add some)."""
-    expected = {"run_id": str, "status": str, "uri": str, "iterations": int, "synced_at": str}
-    problems = [
-        Problem(key, f"should be a {kind.__name__}")
-        for key, kind in expected.items()
-        if not isinstance(done.get(key), kind) or isinstance(done.get(key), bool)
-    ]
-    if not problems and done["status"] not in MANIFEST_STATUSES:
-        problems.append(Problem("status", f"{done['status']!r} is not one of {', '.join(MANIFEST_STATUSES)}"))
-    return problems
-
-
-def read_sync_marker(run_dir: Path) -> dict[str, Any] | None:
-    """`mlflow_sync.json` (None when the run is not marked synced), validated like the manifest."""
-    path = run_dir / DONE
-    if not path.exists():
-        return None
-    try:
-        return read_json(path, check=check_sync_marker)
-    except CorruptFileError as exc:
-        raise CorruptFileError(f"{exc} `exorun-sync {run_dir}` logs the run again and rewrites it.") from None
-
-
-def mark_synced(run_dir: Path, run_id: str | None, status: str, uri: str, iterations: int) -> dict[str, Any]:
-    """`mlflow_sync.json`: MLflow has the whole run (`exorun-sync DIR` skips it). Written last,
-    once MLflow has everything, so a kill before it leaves the run pending, never falsely done."""
-    kill_point("before_mark_synced")
-    done = {
-        "run_id": run_id,
-        "status": status,
-        "uri": uri,
-        "iterations": iterations,
-        "synced_at": datetime.now(UTC).isoformat(timespec="milliseconds"),
-    }
-    write_json_atomic(run_dir / DONE, done)
-    return done
 
 
 class BackgroundTracker:
