@@ -249,3 +249,12 @@ def test_the_world_is_built_only_for_what_simulates(make_cfg):
     assert needs_world(make_cfg(*human, "camera=none"))  # hardware=sim reads its IMU off it
     assert needs_world(make_cfg(*human, "hardware=mock", "camera=none"))
     assert not needs_world(make_cfg(*human, "hardware=exo", "camera=none"))
+
+
+def test_the_real_exoskeleton_runs_only_in_real_time(make_cfg):
+    """Accelerated time on real motors would tick as fast as the CPU allows: refused at the config."""
+    from exorun.app.config import validate
+
+    validate(make_cfg("hardware=exo"))  # the shipped exo config passes
+    with pytest.raises(ConfigError, match=r"hardware\.realtime.*real time"):
+        validate(make_cfg("hardware=exo", "hardware.realtime=false"))

@@ -2,12 +2,13 @@ import pytest
 
 from exorun.frameworks.base import is_freeze
 from exorun.frameworks.recommender import ValueProposalPolicy, best_exemplar
-from exorun.interpret.base import InterpreterInput
+from exorun.interpret.base import Exemplar, InterpreterInput
 from exorun.interpret.noisy import NoisyRulesInterpreter
 from exorun.interpret.rules import RulesInterpreter
 from exorun.interpret.schema import validate_interpretation
 from exorun.interpret.values import propose_values, step_size
 from exorun.types import Params
+from tests.records import make_record
 
 CTX = {
     "locomotion_task": "ramp_ascent",
@@ -44,7 +45,7 @@ def test_step_rule_without_exemplar():
 
 def test_step_rule_anchors_to_exemplar_on_the_requested_side():
     cur = Params(10.0, 0.1)
-    ex = {"params_after": {"scale_pct": 25.0, "delay_s": 0.05}, "likert": 6}
+    ex = Exemplar("ramp_ascent", "that was good", interp(), Params(25.0, 0.05), 6)
     assert propose_values("scale", "increase", "more help", cur, ex) == Params(25.0, 0.1)
     # Exemplar on the other side: the request wins, the step rule applies.
     assert propose_values("scale", "decrease", "less help", cur, ex) == Params(4.0, 0.1)
@@ -53,29 +54,23 @@ def test_step_rule_anchors_to_exemplar_on_the_requested_side():
 
 def test_exemplar_selection_best_rated_latest_for_task():
     hist = [
-        {"task": "ramp_ascent", "likert": 6, "params_after": {"scale_pct": 20, "delay_s": 0.1}, "n": 1},
-        {"task": "ramp_ascent", "likert": 4, "params_after": {"scale_pct": 5, "delay_s": 0.1}, "n": 2},
-        {"task": "stair_ascent", "likert": 7, "params_after": {"scale_pct": 30, "delay_s": 0.0}, "n": 3},
-        {"task": "ramp_ascent", "likert": 6, "params_after": {"scale_pct": 22, "delay_s": 0.1}, "n": 4},
+        make_record(task="ramp_ascent", likert=6, params_after=Params(20, 0.1), iteration=1),
+        make_record(task="ramp_ascent", likert=4, params_after=Params(5, 0.1), iteration=2),
+        make_record(task="stair_ascent", likert=7, params_after=Params(30, 0.0), iteration=3),
+        make_record(task="ramp_ascent", likert=6, params_after=Params(22, 0.1), iteration=4),
     ]
-    assert best_exemplar(hist, "ramp_ascent")["n"] == 4
+    assert best_exemplar(hist, "ramp_ascent").iteration == 4
     assert best_exemplar(hist, "level_ground_walking") is None
 
 
 def test_f1_and_f2_policies():
     f1 = ValueProposalPolicy("f1", exemplars=False, loop=False, max_iterations=1)
     f2 = ValueProposalPolicy("f2", exemplars=True, loop=True, max_iterations=2)
-    rec = {
-        "task": "ramp_ascent",
-        "likert": 6,
-        "params_after": {"scale_pct": 20.0, "delay_s": 0.1},
-        "transcript": "x",
-        "interpretation": {},
-    }
+    rec = make_record(task="ramp_ascent", likert=6, params_after=Params(20.0, 0.1), transcript="x")
     for p in (f1, f2):
         p.learn(rec)
     assert f1.exemplar("ramp_ascent") is None
-    assert f2.exemplar("ramp_ascent")["likert"] == 6
+    assert f2.exemplar("ramp_ascent") == Exemplar("ramp_ascent", "x", rec.interpretation, Params(20.0, 0.1), 6)
     d = f1.propose(interp(scale_pct=10.0, delay_s=0.1), Params(10.0, 0.1), "L")
     assert d.detail["freeze"] and d.params == Params(10.0, 0.1)
 
@@ -118,16 +113,16 @@ def test_framework_and_ablation_configs(make_cfg, framework, kind, loop, cap, ex
 @pytest.mark.parametrize("framework", ["f1", "f3_single"])
 def test_single_shot_frameworks_never_iterate(make_cfg, run_session, framework):
     result, _ = run_session(make_cfg(f"framework={framework}", "user=p2"))
-    assert result.records and all(r["iteration"] == 1 for r in result.records)
-    assert all(r["episode_end"] in ("satisfied", "single_shot") for r in result.records)
+    assert result.records and all(r.iteration == 1 for r in result.records)
+    assert all(r.episode_end in ("satisfied", "single_shot") for r in result.records)
 
 
 def test_f2_corrects_once_and_records_exemplars(make_cfg, run_session):
     result, _ = run_session(make_cfg("framework=f2", "user=p1"))
-    assert max(r["iteration"] for r in result.records) <= 2
-    lap2 = [r for r in result.records if r["lap"] == 2 and r["iteration"] == 1]
-    assert lap2 and all(r["decision"]["exemplar"] is not None for r in lap2)
-    assert all("freeze" in r["decision"] for r in result.records)
+    assert max(r.iteration for r in result.records) <= 2
+    lap2 = [r for r in result.records if r.lap == 2 and r.iteration == 1]
+    assert lap2 and all(r.decision["exemplar"] is not None for r in lap2)
+    assert all("freeze" in r.decision for r in result.records)
 
 
 @pytest.mark.parametrize("framework", ["f1", "f2", "f2_loop", "f3", "f3_single"])

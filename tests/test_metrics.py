@@ -1,6 +1,7 @@
 import pytest
 
 from exorun.metrics.episodes import Episode, episode_metrics, per_lap_metrics
+from tests.records import make_record
 
 
 def test_episode_flags():
@@ -35,33 +36,9 @@ def test_empty_lap_has_no_rates():
 
 def test_per_lap_from_records_orders_iterations():
     recs = [
-        {
-            "session_id": "s",
-            "lap": 1,
-            "task_index": 0,
-            "task": "x",
-            "episode": 1,
-            "iteration": 2,
-            "likert": 6,
-        },
-        {
-            "session_id": "s",
-            "lap": 1,
-            "task_index": 0,
-            "task": "x",
-            "episode": 1,
-            "iteration": 1,
-            "likert": 3,
-        },
-        {
-            "session_id": "s",
-            "lap": 2,
-            "task_index": 0,
-            "task": "x",
-            "episode": 2,
-            "iteration": 1,
-            "likert": 5,
-        },
+        make_record(session_id="s", lap=1, task_index=0, task="x", episode=1, iteration=2, likert=6),
+        make_record(session_id="s", lap=1, task_index=0, task="x", episode=1, iteration=1, likert=3),
+        make_record(session_id="s", lap=2, task_index=0, task="x", episode=2, iteration=1, likert=5),
     ]
     m = per_lap_metrics(recs, 2)
     assert m["lap_1"]["mean_within_episode_gain"] == 3

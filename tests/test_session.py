@@ -5,8 +5,9 @@ import numpy as np
 import pytest
 
 from exorun.perception.asr import Utterance
+from exorun.records.interaction import Interaction
 from exorun.records.jsonl import read_jsonl
-from exorun.records.validate import validate_record
+from exorun.records.validate import read_interactions, validate_record
 from exorun.session.ports import BaseParticipant
 from exorun.session.states import TRANSITIONS, State, TransitionError, check_transition
 
@@ -14,7 +15,9 @@ VOLATILE = ("timestamp", "session_id", "record_id", "latency_s")
 
 
 def _stable(records):
-    return [{k: v for k, v in r.items() if k not in VOLATILE} for r in records]
+    """Records as dicts (typed ones as their file line) without the fields that differ run to run."""
+    as_dicts = [r.to_dict() if isinstance(r, Interaction) else r for r in records]
+    return [{k: v for k, v in r.items() if k not in VOLATILE} for r in as_dicts]
 
 
 def test_full_session_follows_the_state_machine(make_cfg, run_session):
@@ -41,7 +44,8 @@ def test_records_schema_and_loop_rules(make_cfg, run_session):
     cfg = make_cfg("user=p3", "seed=3")
     result, _ = run_session(cfg)
     records = read_jsonl(result.run_dir / "interactions.jsonl")
-    assert records == result.records and len(records) > 5
+    assert records == [r.to_dict() for r in result.records] and len(records) > 5
+    assert [Interaction.from_dict(r) for r in records] == result.records  # typed, and back without loss
     for r in records:
         validate_record(r)
         assert 0 <= r["params_after"]["scale_pct"] <= 30 and 0 <= r["params_after"]["delay_s"] <= 0.3
@@ -74,16 +78,16 @@ def test_direction_masks_what_the_bandit_picks(make_cfg, run_session):
     result, _ = run_session(make_cfg("user=p1", "seed=1", "bandit.mask=strict"))
     checked = {"more scale": 0, "less delay": 0}
     for r in result.records:
-        i = r["interpretation"]
-        before, after = r["params_before"], r["params_after"]
-        if i["parameters_to_change"] == "scale" and i["direction"] == "increase" and before["scale_pct"] < 30:
+        i = r.interpretation
+        before, after = r.params_before, r.params_after
+        if i.parameters_to_change == "scale" and i.direction == "increase" and before.scale_pct < 30:
             checked["more scale"] += 1
-            assert after["scale_pct"] > before["scale_pct"]
-            assert after["delay_s"] == before["delay_s"]
-        if i["parameters_to_change"] == "delay" and i["direction"] == "decrease" and before["delay_s"] > 0:
+            assert after.scale_pct > before.scale_pct
+            assert after.delay_s == before.delay_s
+        if i.parameters_to_change == "delay" and i.direction == "decrease" and before.delay_s > 0:
             checked["less delay"] += 1
-            assert after["delay_s"] < before["delay_s"]
-            assert after["scale_pct"] == before["scale_pct"]
+            assert after.delay_s < before.delay_s
+            assert after.scale_pct == before.scale_pct
     # Both masks were exercised (a changed run that asks for neither would check nothing).
     assert all(checked.values()), f"the run no longer asks for both changes: {checked}; pick another seed"
 
@@ -101,7 +105,7 @@ def test_history_carries_learning_across_sessions(make_cfg, run_session, tmp_pat
     first, _ = run_session(make_cfg("user=p1", "seed=1", f"store.dir={store}"), tmp_path / "s1")
     second, events = run_session(make_cfg("user=p1", "seed=2", f"store.dir={store}"), tmp_path / "s2")
     assert events[0].dst == "lap_start" and events[0].info == {"calibration": "reused"}
-    history = read_jsonl(store / "p1" / "history.jsonl")
+    history = read_interactions(store / "p1" / "history.jsonl")
     assert len(history) == len(first.records) + len(second.records)
 
     # The rebuilt bandits equal a batch refit on the whole persisted history.
@@ -115,7 +119,7 @@ def test_history_carries_learning_across_sessions(make_cfg, run_session, tmp_pat
     live.rebuild(history[: len(first.records)])
     for rec in second.records:
         live.learn(rec)
-    x = rebuilt.encoder.encode(history[-1]["interpretation"])
+    x = rebuilt.encoder.encode(history[-1].interpretation)
     for p in ("scale", "delay"):
         np.testing.assert_allclose(live.bandits[p].scores(x), rebuilt.bandits[p].scores(x), atol=1e-9)
 
@@ -447,9 +451,10 @@ def test_the_run_store_writes_and_reads_back_what_a_resume_needs(make_cfg, tmp_p
 
     store, sid = _store(tmp_path / "run")
     step, _ = _step(make_cfg, Scripted(["more help please"] * 2, [3, 4]))
-    records = [step.run(_at(i), Stamp(sid, "p1", "f3", 0)).interaction.to_dict() for i in (1, 2)]
-    for rec in records:
+    typed = [step.run(_at(i), Stamp(sid, "p1", "f3", 0)).interaction for i in (1, 2)]
+    for rec in typed:
         store.append_record(rec)
+    records = [r.to_dict() for r in typed]
     store.append_checkpoint("start", {"params": {"scale_pct": 0.0, "delay_s": 0.0}})
     store.append_checkpoint("L1/T1/I1", {"params": records[0]["params_after"]})
     progress = {"lap": 1, "task_index": 0, "task": "x", "params": records[1]["params_after"], "episode": 1}
@@ -461,7 +466,7 @@ def test_the_run_store_writes_and_reads_back_what_a_resume_needs(make_cfg, tmp_p
     assert store.finished and json.loads((tmp_path / "run" / "summary.json").read_text()) == {"interactions": 2}
 
     again, _ = _store(tmp_path / "run")
-    assert again.read_records() == records
+    assert again.read_records() == typed
     assert again.read_checkpoints() == {
         "start": (1, {"params": {"scale_pct": 0.0, "delay_s": 0.0}}),
         "L1/T1/I1": (2, {"params": records[0]["params_after"]}),
@@ -515,7 +520,7 @@ def test_record_listeners_hear_each_record_once_it_is_durable_and_before_the_his
     def listener(record, count):
         on_disk = read_jsonl(run / "interactions.jsonl")
         history = read_jsonl(run / "participants" / "p1" / "history.jsonl")
-        heard.append((count, on_disk[-1] == record, len(on_disk), len(history)))
+        heard.append((count, on_disk[-1] == record.to_dict(), len(on_disk), len(history)))
 
     result = Session(session_spec(cfg), build_components(cfg, run, tmp_path), run, record_listeners=[listener]).run()
     n = len(result.records)

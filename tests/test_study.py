@@ -7,6 +7,7 @@ from hydra import compose, initialize_config_dir
 from exorun.app.study import FIGURES, plan_sessions, run_study
 from exorun.metrics.episodes import per_lap_metrics
 from exorun.records.jsonl import read_jsonl
+from exorun.records.validate import read_interactions
 
 from .conftest import CONF
 
@@ -64,7 +65,7 @@ def test_pilot_study_outputs_and_recomputed_numbers(study_cfg, tmp_path):
     assert len(sessions) == 9
     by_fw: dict[str, list] = {}
     for s in sessions:
-        by_fw.setdefault(s.name.split("_")[-1], []).extend(read_jsonl(s / "interactions.jsonl"))
+        by_fw.setdefault(s.name.split("_")[-1], []).extend(read_interactions(s / "interactions.jsonl"))
     for fw, recs in by_fw.items():
         expected = per_lap_metrics(recs, 2)
         for lap in ("lap_1", "lap_2"):

@@ -14,11 +14,12 @@ import pytest
 from PIL import Image
 
 from exorun.errors import ConfigError, InterpreterError
-from exorun.interpret.base import InterpreterInput
+from exorun.interpret.base import Exemplar, InterpreterInput
 from exorun.interpret.clients import OllamaChat, OpenAICompatChat, RetryPolicy
 from exorun.interpret.guarded import VlmInterpreter, clamp_values, parse_reply
 from exorun.interpret.prompts import PROMPT_VERSION, reply_schema
 from exorun.interpret.rules import RulesInterpreter
+from exorun.interpret.schema import Interpretation
 from exorun.records.jsonl import read_jsonl
 from exorun.records.validate import validate_record
 from exorun.types import Frame, Params
@@ -47,6 +48,9 @@ def ollama(url, **kw):
     return VlmInterpreter(client, RulesInterpreter(), **kw)
 
 
+RAMP = Interpretation("scale", "increase", "ramp_ascent", "gentle", "high", "indoor")
+
+
 def request(text="I need more help here", frame=BIG_FRAME, ask_values=False, exemplar=None):
     return InterpreterInput(text, 6.0, frame, Params(10.0, 0.1), ask_values=ask_values, exemplar=exemplar, key="k")
 
@@ -57,11 +61,7 @@ def test_ollama_wire_format(fake):
     out = vlm.interpret(
         request(
             ask_values=True,
-            exemplar={
-                "likert": 6,
-                "transcript": "better",
-                "params_after": {"scale_pct": 20.0, "delay_s": 0.1},
-            },
+            exemplar=Exemplar("ramp_ascent", "better", RAMP, Params(20.0, 0.1), 6),
         )
     )
     assert out.interpretation.parameters_to_change == "scale" and out.interpretation.locomotion_task == "ramp_ascent"

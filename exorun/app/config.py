@@ -285,6 +285,12 @@ def _validate_device(cfg: DictConfig) -> None:
 
     rate_hz = _num(cfg, "hardware.rate_hz", 10.0, MAX_RATE_HZ)
     _bool(cfg, "hardware.realtime")
+    if cfg.hardware.kind == "exo" and not cfg.hardware.realtime:
+        # Accelerated time ticks as fast as the CPU allows: on real motors that is not a control loop.
+        raise ConfigError(
+            "`hardware.realtime` = false with `hardware=exo`: the real exoskeleton runs only in real time. "
+            "Accelerated time is for the simulated device path (`hardware=mock`)."
+        )
     _choice(cfg, "hardware.can.interface", ("socketcan",) if cfg.hardware.kind == "exo" else ("virtual",))
     _num(cfg, "hardware.mass_kg", 20.0, 200.0)
     _num(cfg, "hardware.can.reply_timeout_s", *REPLY_TIMEOUT_RANGE_S)

@@ -23,6 +23,7 @@ from rich.table import Table
 
 from exorun.errors import ExorunError
 from exorun.perception.asr import Utterance
+from exorun.records.interaction import Interaction
 from exorun.session.ports import BaseParticipant
 from exorun.types import Params
 
@@ -144,25 +145,25 @@ class HumanParticipant(BaseParticipant):
             except ValueError as exc:
                 self.console.print(f"[red]{exc}[/]")
 
-    def observe(self, record: dict[str, Any], device: dict[str, Any]) -> None:
-        i = record["interpretation"]
+    def observe(self, record: Interaction, device: dict[str, Any]) -> None:
+        i = record.interpretation
         table = Table.grid(padding=(0, 2))
-        table.add_row("heard", escape(f"“{record['transcript']}”"))
+        table.add_row("heard", escape(f"“{record.transcript}”"))
         table.add_row(
             "interpretation",
-            f"{i['parameters_to_change']} · {i['direction']} · {i['locomotion_task']} · "
-            f"{i['terrain_grade']} · {i['exertion_demand']} · {i['environment']}",
+            f"{i.parameters_to_change} · {i.direction} · {i.locomotion_task} · "
+            f"{i.terrain_grade} · {i.exertion_demand} · {i.environment}",
         )
-        b, a = record["params_before"], record["params_after"]
+        b, a = record.params_before, record.params_after
         table.add_row(
             "change",
-            f"scale {b['scale_pct']:.1f} → {a['scale_pct']:.1f} %, delay {b['delay_s']:.3f} → {a['delay_s']:.3f} s",
+            f"scale {b.scale_pct:.1f} → {a.scale_pct:.1f} %, delay {b.delay_s:.3f} → {a.delay_s:.3f} s",
         )
-        table.add_row("rating", f"{record['likert']}  ({record['episode_end'] or 'iterating'})")
+        table.add_row("rating", f"{record.likert}  ({record.episode_end or 'iterating'})")
         table.add_row("device", ", ".join(f"{k} {v}" for k, v in device.items()))
-        for note in record["interpreter"].get("notes", []):
+        for note in record.interpreter.get("notes", []):
             table.add_row("[yellow]notice[/]", note)
-        self.console.print(Panel(table, title=f"episode {record['episode']} · iteration {record['iteration']}"))
+        self.console.print(Panel(table, title=f"episode {record.episode} · iteration {record.iteration}"))
 
     def finish(self, session_id: str) -> dict[str, Any] | None:
         if not self.questionnaire:

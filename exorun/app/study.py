@@ -37,9 +37,10 @@ from exorun.app.factory import build_components, build_participant, build_tracke
 from exorun.app.ui import progress_bar
 from exorun.errors import ConfigError, CorruptFileError, RecordError
 from exorun.metrics.labels import short
+from exorun.records.interaction import Interaction
 from exorun.records.jsonl import JsonlWriter, corrupt_file_error, inspect_json, read_json, read_jsonl
 from exorun.records.lock import DirLock
-from exorun.records.validate import check_oracle, check_record, check_study
+from exorun.records.validate import check_oracle, check_study, read_interactions
 from exorun.reports.figures import fig_comparison, fig_outcomes, fig_satisfaction, fig_settled
 from exorun.reports.report import render_report
 from exorun.reports.study_summary import episode_rows, summarize
@@ -47,7 +48,7 @@ from exorun.reports.table import fmt
 from exorun.session.faults import injected_faults
 from exorun.session.session import Session
 from exorun.sim.population import draw_user
-from exorun.types import Params, keyed_rng
+from exorun.types import keyed_rng
 
 FIGURES = (
     "fig5_1_satisfaction_recovery.png",
@@ -239,7 +240,7 @@ def run_study(
     parent = _parent_tracker(cfg, study_dir, launch_dir)
     parent.start(f"study-{study.name}", resumed=resuming)
     oracle = JsonlWriter(study_dir / "oracle.jsonl")
-    records: list[dict[str, Any]] = []
+    records: list[Interaction] = []
     progress = progress_bar(console, show_progress)
     try:
         with progress:
@@ -249,7 +250,7 @@ def run_study(
                 run_dir = _session_dir(study_dir, planned)
                 done = (run_dir / "summary.json").exists()
                 if done:  # finished before a kill: its records are final, it is not run again
-                    session_records = read_jsonl(run_dir / "interactions.jsonl", check=check_record)
+                    session_records = read_interactions(run_dir / "interactions.jsonl")
                 else:
                     # The session directory's own lock, the one `exorun resume=<session dir>` takes first:
                     # such a resume meanwhile is refused before it builds a device (and opens the CAN log).
@@ -262,7 +263,7 @@ def run_study(
                         session_records = session.run().records
                 records += session_records
                 # A kill between a session's end and its oracle lines leaves some unscored: score those once.
-                _write_oracle(oracle, scfg, [r for r in session_records if r["record_id"] not in scored])
+                _write_oracle(oracle, scfg, [r for r in session_records if r.record_id not in scored])
                 progress.advance(bar)
                 if not show_progress:
                     what = "already done" if done else "done"
@@ -282,7 +283,7 @@ def run_study(
 def write_study_outputs(
     study_dir: Path,
     cfg: DictConfig,
-    records: list[dict[str, Any]],
+    records: list[Interaction],
     plan: Sequence[PlannedSession],
     configs: Sequence[DictConfig],
 ) -> dict[str, Any]:
@@ -346,7 +347,7 @@ def study_table(summary: dict[str, Any]) -> Table:
     return table
 
 
-def _write_oracle(oracle: JsonlWriter, cfg: DictConfig, records: list[dict[str, Any]]) -> None:
+def _write_oracle(oracle: JsonlWriter, cfg: DictConfig, records: list[Interaction]) -> None:
     """Simulation only, after the fact: what each applied setting lost against the hidden optimum."""
     if not records:
         return
@@ -354,8 +355,8 @@ def _write_oracle(oracle: JsonlWriter, cfg: DictConfig, records: list[dict[str, 
     for r in records:
         oracle.append(
             {
-                "record_id": r["record_id"],
-                "regret": person.regret(r["task"], Params.from_dict(r["params_after"])),
+                "record_id": r.record_id,
+                "regret": person.regret(r.task, r.params_after),
             }
         )
 
@@ -400,7 +401,7 @@ def recompute_study(study_dir: Path) -> dict[str, Any]:
                 f"study has no report yet. Finish it with `exorun resume={study_dir}` (it writes the report)."
             )
         configs.append(load_session_config(run_dir, planned))
-        records += read_jsonl(run_dir / "interactions.jsonl", check=check_record)
+        records += read_interactions(run_dir / "interactions.jsonl")
     return write_study_outputs(study_dir, cfg, records, plan, configs)
 
 

@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 
 import numpy as np
 from numpy.typing import NDArray
 
-from exorun.interpret.schema import ENVIRONMENTS, EXERTIONS, GRADES, TASKS
+from exorun.interpret.schema import ENVIRONMENTS, EXERTIONS, GRADES, TASKS, Interpretation
 
 _FIELDS: dict[str, tuple[str, tuple[str, ...]]] = {
     "task": ("locomotion_task", TASKS),
@@ -18,7 +18,7 @@ _FIELDS: dict[str, tuple[str, tuple[str, ...]]] = {
 
 
 class ContextEncoder:
-    """Maps an interpretation (dict) to a fixed-length one-hot feature vector."""
+    """Maps an interpretation to a fixed-length one-hot feature vector."""
 
     def __init__(self, fields: Sequence[str] = ("task", "grade", "exertion")):
         unknown = [f for f in fields if f not in _FIELDS]
@@ -34,9 +34,9 @@ class ContextEncoder:
             self.names += [f"{field}={v}" for v in values]
         self.n_features = len(self.names)
 
-    def encode(self, interpretation: Mapping[str, object]) -> NDArray[np.float64]:
+    def encode(self, interpretation: Interpretation) -> NDArray[np.float64]:
         x = np.zeros(self.n_features)
         x[0] = 1.0
         for key, index in self._offsets:
-            x[index[str(interpretation[key])]] = 1.0
+            x[index[str(getattr(interpretation, key))]] = 1.0
         return x

@@ -6,7 +6,9 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
+from exorun.interpret.base import Exemplar
 from exorun.interpret.schema import Interpretation
+from exorun.records.interaction import Interaction
 from exorun.settings import Option, boolean, choice, integer, matching
 from exorun.types import Params
 
@@ -23,15 +25,15 @@ class Policy(Protocol):
     max_iterations: int
     asks_values: bool  # the interpreter is asked for absolute values (F1/F2)
 
-    def rebuild(self, history: Sequence[dict[str, Any]]) -> None:
-        """Retrain from a participant's full persisted history (records as dicts)."""
+    def rebuild(self, history: Sequence[Interaction]) -> None:
+        """Retrain from a participant's full persisted history (validated on read)."""
 
-    def exemplar(self, task: str) -> dict[str, Any] | None:
+    def exemplar(self, task: str) -> Exemplar | None:
         """A prior interaction to show the interpreter (F2), or None."""
 
     def propose(self, interpretation: Interpretation, current: Params, label: str) -> Decision: ...
 
-    def learn(self, record: dict[str, Any]) -> None:
+    def learn(self, record: Interaction) -> None:
         """One rated interaction, exactly as recorded."""
 
 

@@ -17,6 +17,7 @@ from exorun.bandit.linucb import LinUCB
 from exorun.bandit.settings import CREDITS, BanditSettings
 from exorun.frameworks.base import Decision, FrameworkSettings
 from exorun.interpret.schema import Interpretation
+from exorun.records.interaction import Interaction
 from exorun.settings import Wiring
 from exorun.types import Params, keyed_rng
 
@@ -64,21 +65,20 @@ class F3Policy:
     def _credited(self, parameters_to_change: str) -> tuple[str, ...]:
         return PARAMS if self.credit == "both" else acted_parameters(parameters_to_change)
 
-    def rebuild(self, history: Sequence[dict[str, Any]]) -> None:
+    def rebuild(self, history: Sequence[Interaction]) -> None:
         """Batch refit from every rated record of this participant (any framework that used
         the bandit context; values are mapped to the nearest arm of the current grid)."""
         rows: dict[str, tuple[list, list, list]] = {p: ([], [], []) for p in PARAMS}
         for rec in history:
-            if rec.get("likert") is None or rec["decision"].get("no_change"):
-                continue  # unrated, or the bandit did not choose (interpreter fallback)
-            x = self.encoder.encode(rec["interpretation"])
-            after = rec["params_after"]
-            value = {"scale": after["scale_pct"], "delay": after["delay_s"]}
-            for p in self._credited(rec["interpretation"]["parameters_to_change"]):
+            if rec.decision.get("no_change"):
+                continue  # the bandit did not choose (interpreter fallback)
+            x = self.encoder.encode(rec.interpretation)
+            value = {"scale": rec.params_after.scale_pct, "delay": rec.params_after.delay_s}
+            for p in self._credited(rec.interpretation.parameters_to_change):
                 X, arms, rewards = rows[p]
                 X.append(x)
                 arms.append(self.grids[p].nearest(value[p]))
-                rewards.append(rec["reward"])
+                rewards.append(rec.reward)
         for p, (X, arms, rewards) in rows.items():
             if X:
                 self.bandits[p].fit(np.array(X), np.array(arms), np.array(rewards))
@@ -86,7 +86,7 @@ class F3Policy:
                 self.bandits[p].reset()
 
     def propose(self, interpretation: Interpretation, current: Params, label: str) -> Decision:
-        x = self.encoder.encode(interpretation.to_dict())
+        x = self.encoder.encode(interpretation)
         rng = keyed_rng(self.seed, "f3-ties", label)
         values = {"scale": current.scale_pct, "delay": current.delay_s}
         detail: dict[str, Any] = {"arms": {}, "mask_size": {}}
@@ -107,13 +107,11 @@ class F3Policy:
     def exemplar(self, task: str) -> None:
         return None
 
-    def learn(self, record: dict[str, Any]) -> None:
-        interpretation = record["interpretation"]
-        x = self.encoder.encode(interpretation)
-        after = record["params_after"]
-        value = {"scale": after["scale_pct"], "delay": after["delay_s"]}
-        for p in self._credited(interpretation["parameters_to_change"]):
-            self.bandits[p].update(x, self.grids[p].nearest(value[p]), record["reward"])
+    def learn(self, record: Interaction) -> None:
+        x = self.encoder.encode(record.interpretation)
+        value = {"scale": record.params_after.scale_pct, "delay": record.params_after.delay_s}
+        for p in self._credited(record.interpretation.parameters_to_change):
+            self.bandits[p].update(x, self.grids[p].nearest(value[p]), record.reward)
 
 
 @dataclass(frozen=True, kw_only=True)

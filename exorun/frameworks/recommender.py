@@ -9,20 +9,21 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
 
 from exorun.errors import ConfigError
 from exorun.frameworks.base import Decision, FrameworkSettings, is_freeze
+from exorun.interpret.base import Exemplar
 from exorun.interpret.schema import Interpretation
+from exorun.records.interaction import Interaction
 from exorun.settings import Wiring, boolean
 from exorun.types import Params
 
 
-def best_exemplar(history: Sequence[dict[str, Any]], task: str) -> dict[str, Any] | None:
+def best_exemplar(history: Sequence[Interaction], task: str) -> Interaction | None:
     """The best-rated prior interaction for `task`; among equals the most recent."""
     best = None
     for rec in history:
-        if rec["task"] == task and (best is None or rec["likert"] >= best["likert"]):
+        if rec.task == task and (best is None or rec.likert >= best.likert):
             best = rec
     return best
 
@@ -34,19 +35,18 @@ class ValueProposalPolicy:
         self.loop = loop
         self.max_iterations = max_iterations
         self.asks_values = True
-        self._history: list[dict[str, Any]] = []
+        self._history: list[Interaction] = []
 
-    def rebuild(self, history: Sequence[dict[str, Any]]) -> None:
-        self._history = [r for r in history if r.get("likert") is not None and not r["decision"].get("no_change")]
+    def rebuild(self, history: Sequence[Interaction]) -> None:
+        self._history = [r for r in history if not r.decision.get("no_change")]
 
-    def exemplar(self, task: str) -> dict[str, Any] | None:
+    def exemplar(self, task: str) -> Exemplar | None:
         if not self.use_exemplars:
             return None
         ex = best_exemplar(self._history, task)
         if ex is None:
             return None
-        keep = ("task", "transcript", "interpretation", "params_after", "likert")
-        return {k: ex[k] for k in keep}
+        return Exemplar(ex.task, ex.transcript, ex.interpretation, ex.params_after, ex.likert)
 
     def propose(self, interpretation: Interpretation, current: Params, label: str) -> Decision:
         scale = current.scale_pct if interpretation.scale_pct is None else interpretation.scale_pct
@@ -56,7 +56,7 @@ class ValueProposalPolicy:
             {"freeze": is_freeze(interpretation, current), "exemplar_used": self.use_exemplars},
         )
 
-    def learn(self, record: dict[str, Any]) -> None:
+    def learn(self, record: Interaction) -> None:
         self._history.append(record)
 
 

@@ -10,13 +10,24 @@ from exorun.types import Frame, Params
 
 
 @dataclass(frozen=True)
+class Exemplar:
+    """F2's best-rated prior interaction for the task, as the interpreter is shown it."""
+
+    task: str
+    transcript: str
+    interpretation: Interpretation
+    params: Params  # what it applied
+    likert: int
+
+
+@dataclass(frozen=True)
 class InterpreterInput:
     transcript: str
     pelvis_pitch_deg: float  # relative to the participant's calibrated baseline
     frame: Frame | None
     current: Params
     ask_values: bool = False  # F1/F2 ask for absolute values too
-    exemplar: dict[str, Any] | None = None  # F2's best-rated prior interaction
+    exemplar: Exemplar | None = None  # F2's best-rated prior interaction
     key: str = ""  # protocol position; seeds the failure injection of `noisy_rules` only
 
 

@@ -8,6 +8,7 @@ from __future__ import annotations
 import json
 from typing import Any
 
+from exorun.interpret.base import Exemplar
 from exorun.safety import DELAY_MAX_S, SCALE_MAX_PCT
 from exorun.types import Params
 
@@ -69,18 +70,17 @@ exactly."""
 def system_prompt(
     current: Params,
     ask_values: bool,
-    exemplar: dict[str, Any] | None,
+    exemplar: Exemplar | None,
     scale_range_pct: tuple[float, float] = (0.0, SCALE_MAX_PCT),
     delay_range_s: tuple[float, float] = (0.0, DELAY_MAX_S),
 ) -> str:
     task = TASK_VALUES if ask_values else TASK_CONTEXT
     if exemplar is not None:
-        after = exemplar["params_after"]
         task += "\n" + TASK_EXEMPLAR.format(
-            likert=exemplar["likert"],
-            transcript=exemplar["transcript"].replace('"', "'"),
-            scale=after["scale_pct"],
-            delay=after["delay_s"],
+            likert=exemplar.likert,
+            transcript=exemplar.transcript.replace('"', "'"),
+            scale=exemplar.params.to_dict()["scale_pct"],
+            delay=exemplar.params.to_dict()["delay_s"],
         )
     return SYSTEM.format(
         scale_lo=scale_range_pct[0],

@@ -15,8 +15,8 @@ this documented rule so F1 and F2 run without a model:
 from __future__ import annotations
 
 import re
-from typing import Any
 
+from exorun.interpret.base import Exemplar
 from exorun.safety import DELAY_MAX_S, SCALE_MAX_PCT
 from exorun.types import Params
 
@@ -37,13 +37,12 @@ def step_size(transcript: str) -> int:
 
 
 def propose_values(
-    parameters: str, direction: str, transcript: str, current: Params, exemplar: dict[str, Any] | None
+    parameters: str, direction: str, transcript: str, current: Params, exemplar: Exemplar | None
 ) -> Params:
     values = {"scale": current.scale_pct, "delay": current.delay_s}
     anchor = None
     if exemplar is not None:
-        after = exemplar["params_after"]
-        anchor = {"scale": float(after["scale_pct"]), "delay": float(after["delay_s"])}
+        anchor = {"scale": exemplar.params.scale_pct, "delay": exemplar.params.delay_s}
     named = ("scale", "delay") if parameters in ("both", "none") else (parameters,)
     if parameters == "none" and anchor is None:
         named = ()

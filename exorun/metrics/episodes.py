@@ -6,6 +6,8 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
+from exorun.records.interaction import Interaction
+
 SATISFIED = 5
 
 
@@ -32,14 +34,14 @@ class Episode:
         return self.ratings[-1] - self.ratings[0]
 
 
-def episodes_from_records(records: Iterable[dict[str, Any]]) -> list[Episode]:
-    grouped: dict[tuple, list[dict[str, Any]]] = {}
+def episodes_from_records(records: Iterable[Interaction]) -> list[Episode]:
+    grouped: dict[tuple, list[Interaction]] = {}
     for r in records:
-        grouped.setdefault((r["session_id"], r["lap"], r["task_index"], r["episode"]), []).append(r)
+        grouped.setdefault((r.session_id, r.lap, r.task_index, r.episode), []).append(r)
     out = []
     for (_, lap, _, _), recs in sorted(grouped.items(), key=lambda kv: kv[0]):
-        recs.sort(key=lambda r: r["iteration"])
-        out.append(Episode(lap, recs[0]["task"], tuple(int(r["likert"]) for r in recs)))
+        recs.sort(key=lambda r: r.iteration)
+        out.append(Episode(lap, recs[0].task, tuple(r.likert for r in recs)))
     return out
 
 
@@ -61,6 +63,6 @@ def episode_metrics(episodes: Sequence[Episode]) -> dict[str, float | int | None
     }
 
 
-def per_lap_metrics(records: Iterable[dict[str, Any]], laps: int) -> dict[str, dict[str, Any]]:
+def per_lap_metrics(records: Iterable[Interaction], laps: int) -> dict[str, dict[str, Any]]:
     episodes = episodes_from_records(records)
     return {f"lap_{lap}": episode_metrics([e for e in episodes if e.lap == lap]) for lap in range(1, laps + 1)}

@@ -8,11 +8,15 @@ it reads back against it before a policy may learn from it.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field, fields
+import copy
+import dataclasses
+from collections.abc import Mapping
+from dataclasses import dataclass, field, fields
 from typing import Any
 
-from exorun.interpret.schema import INTERPRETATION_SCHEMA
+from exorun.interpret.schema import INTERPRETATION_SCHEMA, Interpretation
 from exorun.safety import DELAY_MAX_S, SCALE_MAX_PCT
+from exorun.types import Params
 
 RECORD_VERSION = 1
 
@@ -84,11 +88,11 @@ class Interaction:
     pelvis_pitch_deg: float = field(metadata=_schema_of({"type": "number"}))
     # Embedded without its own "$schema" (the same dialect): a nested one makes each
     # validation set up a separate resource, about a quarter of the time a reader spends.
-    interpretation: dict[str, Any] = field(
+    interpretation: Interpretation = field(
         metadata=_schema_of({k: v for k, v in INTERPRETATION_SCHEMA.items() if k != "$schema"})
     )
-    params_before: dict[str, float] = field(metadata=_schema_of(PARAMS_SCHEMA))
-    params_after: dict[str, float] = field(metadata=_schema_of(PARAMS_SCHEMA))
+    params_before: Params = field(metadata=_schema_of(PARAMS_SCHEMA))
+    params_after: Params = field(metadata=_schema_of(PARAMS_SCHEMA))
     decision: dict[str, Any] = field(metadata=_schema_of({"type": "object"}))
     # Required of every record written; optional on read (the first records had neither).
     interpreter: dict[str, Any] = field(metadata=_schema_of(INTERPRETER_SCHEMA, optional=True))
@@ -105,10 +109,32 @@ class Interaction:
     context: dict[str, Any] | None = field(default=None, metadata=_schema_of(CONTEXT_SCHEMA, optional=True))
 
     def to_dict(self) -> dict[str, Any]:
-        d = asdict(self)
-        if d["context"] is None:  # optional: absent, not null
-            del d["context"]
+        """The record as one line of `interactions.jsonl` holds it (keys in field order)."""
+        d: dict[str, Any] = {}
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if isinstance(value, Interpretation | Params):
+                value = value.to_dict()
+            elif isinstance(value, dict):
+                value = copy.deepcopy(value)  # the caller may change its dict; the record stays
+            if value is not None or f.name != "context":  # optional: absent, not null
+                d[f.name] = value
         return d
+
+    @classmethod
+    def from_dict(cls, record: Mapping[str, Any]) -> Interaction:
+        """A record read back. Check it first (`exorun.records.validate.check_record`, which every
+        reader applies): this only builds the typed object from a valid record."""
+        kw = {f.name: record[f.name] for f in fields(cls) if f.name in record}
+        kw["interpretation"] = Interpretation(**record["interpretation"])
+        kw["params_before"] = Params.from_dict(record["params_before"])
+        kw["params_after"] = Params.from_dict(record["params_after"])
+        for name in ("interpreter", "speech"):  # absent from the earliest records
+            kw.setdefault(name, {})
+        return cls(**copy.deepcopy(kw))
+
+    def with_context(self, **context: Any) -> Interaction:
+        return dataclasses.replace(self, context=dict(context))
 
 
 def _schema() -> dict[str, Any]:

@@ -10,9 +10,10 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from exorun.records.jsonl import JsonlWriter, describe, read_json, read_jsonl, write_json_atomic
+from exorun.records.interaction import Interaction
+from exorun.records.jsonl import JsonlWriter, describe, read_json, write_json_atomic
 from exorun.records.lock import DirLock
-from exorun.records.validate import check_calibration, check_record
+from exorun.records.validate import check_calibration, read_interactions
 
 
 class ParticipantStore:
@@ -27,25 +28,25 @@ class ParticipantStore:
         # A session writes its participant's store alone (until close()); a second one is refused.
         self._lock = DirLock(self.dir, "participant store").acquire() if exclusive else None
 
-    def history(self) -> list[dict[str, Any]]:
+    def history(self) -> list[Interaction]:
         """Every record once, in write order (duplicates from a crash-time retry dropped)."""
         seen: set[str] = set()
         out = []
-        for rec in read_jsonl(self.history_path, check=check_record):
-            if rec["record_id"] not in seen:
-                seen.add(rec["record_id"])
+        for rec in read_interactions(self.history_path):
+            if rec.record_id not in seen:
+                seen.add(rec.record_id)
                 out.append(rec)
         return out
 
-    def append(self, record: dict[str, Any]) -> None:
+    def append(self, record: Interaction) -> None:
         if self._writer is None:
             self._writer = JsonlWriter(self.history_path)
-        self._writer.append(record)
+        self._writer.append(record.to_dict())
 
-    def reconcile(self, session_records: list[dict[str, Any]]) -> int:
+    def reconcile(self, session_records: list[Interaction]) -> int:
         """Append session records a crash left out of the history; returns how many."""
-        known = {r["record_id"] for r in self.history()}
-        missing = [r for r in session_records if r["record_id"] not in known]
+        known = {r.record_id for r in self.history()}
+        missing = [r for r in session_records if r.record_id not in known]
         for rec in missing:
             self.append(rec)
         return len(missing)

@@ -8,13 +8,14 @@ stay cheap. The ranges are the documented ones (docs/records.md).
 from __future__ import annotations
 
 import re
+from pathlib import Path
 from typing import Any
 
 import jsonschema
 
 from exorun.interpret.schema import TASKS
-from exorun.records.interaction import PARAMS_SCHEMA, RECORD_SCHEMA, record_id
-from exorun.records.jsonl import Check, Problem
+from exorun.records.interaction import PARAMS_SCHEMA, RECORD_SCHEMA, Interaction, record_id
+from exorun.records.jsonl import Check, Problem, read_jsonl
 from exorun.safety import HARD_TORQUE_LIMIT_NM, MAX_RATE_HZ
 
 MAX_BASELINE_PITCH_DEG = 45.0  # a resting pelvis tilt beyond this is a mis-mounted IMU, not a posture
@@ -322,8 +323,15 @@ JSON_CHECKS: dict[str, Check | None] = {
 }
 
 
-def validate_record(record: dict[str, Any]) -> None:
-    """ValueError listing what is wrong with a record (the schema and its consistency rules)."""
-    problems = check_record(record)
+def validate_record(record: Interaction | dict[str, Any]) -> None:
+    """ValueError listing what is wrong with a record (the schema and its consistency rules),
+    checked as it is written to (or read from) a file."""
+    problems = check_record(record.to_dict() if isinstance(record, Interaction) else record)
     if problems:
         raise ValueError("record violates the schema: " + "; ".join(map(str, problems)))
+
+
+def read_interactions(path: Path) -> list[Interaction]:
+    """An `interactions.jsonl` or `history.jsonl`, every line checked (`check_record`) and then
+    typed: a damaged line is a `CorruptFileError` naming the file and line, never a record."""
+    return [Interaction.from_dict(r) for r in read_jsonl(path, check=check_record)]

@@ -9,6 +9,7 @@ from typing import Any
 
 from exorun.metrics.episodes import SATISFIED, Episode, episode_metrics
 from exorun.metrics.stats import cluster_bootstrap_ci, paired_difference_ci
+from exorun.records.interaction import Interaction
 
 # Thesis ch. 5 (F3, lap 1 → lap 2, n = 3) and §6.1 (F1 freeze rate). Reported, not simulated.
 THESIS_REPORTED: dict[str, dict[str, dict[str, float]]] = {
@@ -48,27 +49,27 @@ class EpisodeRow:
         return Episode(self.lap, self.task, self.ratings)
 
 
-def episode_rows(records: Iterable[dict[str, Any]], regret: dict[str, float] | None = None) -> list[EpisodeRow]:
-    grouped: dict[tuple, list[dict[str, Any]]] = {}
+def episode_rows(records: Iterable[Interaction], regret: dict[str, float] | None = None) -> list[EpisodeRow]:
+    grouped: dict[tuple, list[Interaction]] = {}
     for r in records:
-        grouped.setdefault((r["session_id"], r["lap"], r["task_index"], r["episode"]), []).append(r)
+        grouped.setdefault((r.session_id, r.lap, r.task_index, r.episode), []).append(r)
     rows = []
     for key in sorted(grouped):
-        recs = sorted(grouped[key], key=lambda r: r["iteration"])
+        recs = sorted(grouped[key], key=lambda r: r.iteration)
         last = recs[-1]
-        freeze_flags = [r["decision"].get("freeze") for r in recs]
+        freeze_flags = [r.decision.get("freeze") for r in recs]
         rows.append(
             EpisodeRow(
-                participant=last["participant"],
-                framework=last["framework"],
-                lap=last["lap"],
-                task=last["task"],
-                ratings=tuple(int(r["likert"]) for r in recs),
+                participant=last.participant,
+                framework=last.framework,
+                lap=last.lap,
+                task=last.task,
+                ratings=tuple(r.likert for r in recs),
                 freezes=sum(bool(f) for f in freeze_flags),
                 freeze_known=any(f is not None for f in freeze_flags),
-                params=tuple((r["params_after"]["scale_pct"], r["params_after"]["delay_s"]) for r in recs),
-                terminal_params=(last["params_after"]["scale_pct"], last["params_after"]["delay_s"]),
-                terminal_regret=None if regret is None else regret.get(last["record_id"]),
+                params=tuple((r.params_after.scale_pct, r.params_after.delay_s) for r in recs),
+                terminal_params=(last.params_after.scale_pct, last.params_after.delay_s),
+                terminal_regret=None if regret is None else regret.get(last.record_id),
             )
         )
     return rows

@@ -10,10 +10,11 @@ neither package imports the session.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any, Protocol, runtime_checkable
 
 from exorun.perception.asr import Heard, Speech, Utterance
+from exorun.records.interaction import Interaction
 from exorun.types import Frame, Params
 
 __all__ = [
@@ -48,7 +49,7 @@ class Participant(Protocol):
     def reprompt(self, reason: str) -> None:
         """Nothing intelligible was heard (`reason` says why): ask again."""
 
-    def observe(self, record: dict[str, Any], device: dict[str, Any]) -> None:
+    def observe(self, record: Interaction, device: dict[str, Any]) -> None:
         """An iteration's record is durable (the operator console shows it)."""
 
     def finish(self, session_id: str) -> dict[str, Any] | None:
@@ -65,7 +66,7 @@ class BaseParticipant:
     def reprompt(self, reason: str) -> None:
         return None
 
-    def observe(self, record: dict[str, Any], device: dict[str, Any]) -> None:
+    def observe(self, record: Interaction, device: dict[str, Any]) -> None:
         return None
 
     def finish(self, session_id: str) -> dict[str, Any] | None:
@@ -78,9 +79,9 @@ class Tracker(Protocol):
 
     def start(self, session_id: str, resumed: bool = False) -> None: ...
 
-    def catch_up(self, records: list[dict[str, Any]]) -> None: ...
+    def catch_up(self, records: Sequence[Interaction]) -> None: ...
 
-    def log_iteration(self, record: dict[str, Any], step: int) -> None: ...
+    def log_iteration(self, record: Interaction, step: int) -> None: ...
 
     def log_lap(self, lap: int, metrics: Mapping[str, Any]) -> None: ...
 
@@ -97,4 +98,4 @@ class RecordListener(Protocol):
     """Told after each record is durable in the run's interactions.jsonl, before the participant's
     history has it; `count` is how many records the run file then holds (a resume's included)."""
 
-    def __call__(self, record: dict[str, Any], count: int) -> None: ...
+    def __call__(self, record: Interaction, count: int) -> None: ...

@@ -30,13 +30,14 @@ import yaml
 
 from exorun.errors import CorruptFileError
 from exorun.perception.audio import Audio, write_wav
+from exorun.records.interaction import Interaction
 from exorun.records.jsonl import JsonlWriter, corrupt_file_error, iter_numbered, read_json, read_jsonl
 from exorun.records.validate import (
     check_device_checkpoint,
     check_episode,
     check_progress,
-    check_record,
     check_session,
+    read_interactions,
 )
 from exorun.session.clock import now
 from exorun.types import Frame
@@ -136,8 +137,8 @@ class RunStore:
         )
 
     # -- writing --------------------------------------------------------------------------
-    def append_record(self, record: dict[str, Any]) -> None:
-        self._writers["records"].append(record)
+    def append_record(self, record: Interaction) -> None:
+        self._writers["records"].append(record.to_dict())  # dicts only at the file boundary
 
     def append_progress(self, entry: dict[str, Any]) -> None:
         self._writers["progress"].append(entry)
@@ -179,8 +180,8 @@ class RunStore:
             writer.close()
 
     # -- reading back (a resume) ----------------------------------------------------------
-    def read_records(self) -> list[dict[str, Any]]:
-        return read_jsonl(self.records_path, check=check_record)
+    def read_records(self) -> list[Interaction]:
+        return read_interactions(self.records_path)
 
     def read_progress(self) -> list[dict[str, Any]]:
         return read_jsonl(self.progress_path, check=check_progress)

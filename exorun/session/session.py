@@ -99,7 +99,7 @@ class SavedContext:
 class SessionResult:
     session_id: str
     state: State
-    records: list[dict[str, Any]]
+    records: list[Interaction]
     summary: dict[str, Any]
     run_dir: Path
 
@@ -122,7 +122,7 @@ class Session:
         self.record_listeners = list(record_listeners)
         self.cursor = Cursor(params=spec.initial)
         self.state = S.SETUP
-        self.records: list[dict[str, Any]] = []
+        self.records: list[Interaction] = []
         self._seq = 0
         self._done_tasks: set[tuple[int, int]] = set()
         self.resumed_finished = False
@@ -198,7 +198,7 @@ class Session:
             store.reconcile(self.records)  # a kill between the two appends loses nothing
         history = store.history()
         if not self.spec.learn_from_all_frameworks:
-            history = [r for r in history if r["framework"] == self.spec.framework]
+            history = [r for r in history if r.framework == self.spec.framework]
         self.parts.policy.rebuild(history)
         self.parts.tracker.start(self.session_id, resumed=self.resumed)
         if self.resumed:
@@ -300,12 +300,11 @@ class Session:
             self._last_info["notice"] = outcome.notice
         return S.ITERATION if end is None else S.TASK_END
 
-    def _record(self, interaction: Interaction) -> dict[str, Any]:
+    def _record(self, interaction: Interaction) -> Interaction:
         """The record as the run file, the history, the policy and the tracker take it."""
-        record = interaction.to_dict()
         if self.cursor.recaptured:  # a real participant's resumed episode: its frame and pitch were taken anew
-            record["context"] = {"recaptured": True}
-        return record
+            return interaction.with_context(recaptured=True)
+        return interaction
 
     def _task_end(self) -> State:
         c = self.cursor
@@ -329,7 +328,7 @@ class Session:
 
     def _lap_end(self) -> State:
         c = self.cursor
-        lap_records = [r for r in self.records if r["lap"] == c.lap]
+        lap_records = [r for r in self.records if r.lap == c.lap]
         metrics = per_lap_metrics(lap_records, c.lap)[f"lap_{c.lap}"]
         self.parts.tracker.log_lap(c.lap, metrics)
         self._last_info = {"metrics": metrics}
@@ -445,13 +444,13 @@ class Session:
             c.episode = int(last_progress["episode"])
             self._resume_at = f"L{last_progress['lap']}/T{last_progress['task_index']}/end"
             c.lap, c.task_index = self._next_position(last_progress["lap"], last_progress["task_index"])
-        if last_rec and (last_rec["lap"], last_rec["task_index"]) not in self._done_tasks:
-            c.lap, c.task_index = last_rec["lap"], last_rec["task_index"]
-            c.params = Params.from_dict(last_rec["params_after"])
-            c.episode = last_rec["episode"]
-            c.iteration = last_rec["iteration"]
+        if last_rec and (last_rec.lap, last_rec.task_index) not in self._done_tasks:
+            c.lap, c.task_index = last_rec.lap, last_rec.task_index
+            c.params = last_rec.params_after
+            c.episode = last_rec.episode
+            c.iteration = last_rec.iteration
             self._resume_at = f"L{c.lap}/T{c.task_index}/I{c.iteration}"
-            c.resume_in_episode = last_rec["episode_end"] is None
+            c.resume_in_episode = last_rec.episode_end is None
             if not c.resume_in_episode:
                 self._episode_done_at = (c.lap, c.task_index)
         finished = c.lap > self.spec.laps

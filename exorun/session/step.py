@@ -127,9 +127,7 @@ class IterationStep:
             decision = policy.propose(out.interpretation, at.params, label)
         detail = dict(decision.detail)
         if policy.asks_values:
-            detail["exemplar"] = (
-                None if exemplar is None else {"likert": exemplar["likert"], **exemplar["params_after"]}
-            )
+            detail["exemplar"] = None if exemplar is None else {"likert": exemplar.likert, **exemplar.params.to_dict()}
         t_policy = time.perf_counter()
         applied = self.device.apply(decision.params)
         self.device.walk(self.trial_walk_s, label)  # the participant tries the new setting
@@ -147,9 +145,9 @@ class IterationStep:
             iteration=at.iteration,
             transcript=heard.text,
             pelvis_pitch_deg=round(at.pitch_rel_deg, 4),
-            interpretation=out.interpretation.to_dict(),
-            params_before=at.params.to_dict(),
-            params_after=applied.to_dict(),
+            interpretation=out.interpretation,
+            params_before=at.params,
+            params_after=applied,
             decision=detail,
             interpreter={**(out.meta or {"name": self.interpreter.name}), "notes": list(out.notes)},
             speech=speech_meta,

@@ -31,7 +31,7 @@ import subprocess
 import threading
 import time
 import warnings
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from datetime import datetime
 from pathlib import Path
 from typing import Any
@@ -39,6 +39,7 @@ from typing import Any
 from omegaconf import DictConfig, OmegaConf
 
 from exorun.errors import ExorunError
+from exorun.records.interaction import Interaction
 from exorun.tracking.manifest import RUN_ID_FILE, kill_point, mark_synced, read_run_id, write_manifest
 
 MetricRow = tuple[str, float, int, int]  # key, value, timestamp (ms), step
@@ -66,8 +67,8 @@ class NullTracker:
     """`tracking=none`."""
 
     def start(self, session_id: str, resumed: bool = False) -> None: ...
-    def catch_up(self, records: list[dict[str, Any]]) -> None: ...
-    def log_iteration(self, record: dict[str, Any], step: int) -> None: ...
+    def catch_up(self, records: Sequence[Interaction]) -> None: ...
+    def log_iteration(self, record: Interaction, step: int) -> None: ...
     def log_lap(self, lap: int, metrics: Mapping[str, Any]) -> None: ...
     def finish(self, status: str, summary: dict[str, Any] | None = None) -> None: ...
 
@@ -190,18 +191,18 @@ def experiment_id(client: Any, uri: str, name: str) -> str:
         return exp.experiment_id
 
 
-def iteration_metrics(record: Mapping[str, Any], step: int) -> list[MetricRow]:
+def iteration_metrics(record: Interaction, step: int) -> list[MetricRow]:
     """One interaction record as (key, value, timestamp ms, step) metrics."""
-    ts = int(1000 * datetime.fromisoformat(record["timestamp"]).timestamp())
-    after = record["params_after"]
+    ts = int(1000 * datetime.fromisoformat(record.timestamp).timestamp())
+    after = record.params_after.to_dict()  # the values as recorded
     return [
         (key, float(value), ts, step)
         for key, value in (
-            ("likert", record["likert"]),
-            ("reward", record["reward"]),
+            ("likert", record.likert),
+            ("reward", record.reward),
             ("scale_pct", after["scale_pct"]),
             ("delay_s", after["delay_s"]),
-            ("interpreter_latency_s", record["latency_s"]["interpreter"]),
+            ("interpreter_latency_s", record.latency_s["interpreter"]),
         )
     ]
 
@@ -263,11 +264,11 @@ class MlflowTracker:
         self._write_manifest(session_id, "RUNNING")
         self._queue.put(lambda: self._start(session_id, resumed))
 
-    def catch_up(self, records: list[dict[str, Any]]) -> None:
+    def catch_up(self, records: Sequence[Interaction]) -> None:
         batch = [m for step, rec in enumerate(records, start=1) for m in iteration_metrics(rec, step)]
         self._queue.put(lambda: self._log_metrics(batch))
 
-    def log_iteration(self, record: dict[str, Any], step: int) -> None:
+    def log_iteration(self, record: Interaction, step: int) -> None:
         self._pending.extend(iteration_metrics(record, step))
 
     def log_lap(self, lap: int, metrics: Mapping[str, Any]) -> None:

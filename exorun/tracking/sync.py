@@ -26,13 +26,14 @@ import fcntl
 import os
 import subprocess
 import sys
-from collections.abc import Iterator, Mapping
+from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 from omegaconf import OmegaConf
 
 from exorun.errors import ConfigError, CorruptFileError, ExorunError
+from exorun.records.interaction import Interaction
 from exorun.tracking.manifest import (
     LOG,
     MANIFEST,
@@ -71,8 +72,8 @@ class BackgroundTracker:
         self.tags["session_id"] = session_id
         write_manifest(self, "RUNNING")
 
-    def catch_up(self, records: list[dict[str, Any]]) -> None: ...
-    def log_iteration(self, record: dict[str, Any], step: int) -> None: ...
+    def catch_up(self, records: Sequence[Interaction]) -> None: ...
+    def log_iteration(self, record: Interaction, step: int) -> None: ...
     def log_lap(self, lap: int, metrics: Mapping[str, Any]) -> None: ...
 
     def finish(self, status: str, summary: dict[str, Any] | None = None) -> None:
@@ -117,8 +118,7 @@ def sync_run(run_dir: Path, uri: str | None = None) -> dict[str, Any]:
     `mlflow_sync.json` says. A damaged file is a `CorruptFileError`, an unusable store a
     `StoreError` (both `ExorunError`); MLflow failing otherwise is a `RuntimeError`."""
     from exorun.metrics.episodes import per_lap_metrics
-    from exorun.records.jsonl import read_jsonl
-    from exorun.records.validate import check_record
+    from exorun.records.validate import read_interactions
     from exorun.tracking.mlflow_tracker import MlflowTracker, git_commit
 
     if not (run_dir / MANIFEST).exists():
@@ -130,7 +130,7 @@ def sync_run(run_dir: Path, uri: str | None = None) -> dict[str, Any]:
         read_run_id(run_dir / RUN_ID_FILE)  # damaged: say so before touching MLflow
     uri = uri or manifest["uri"]
     cfg = _load_config(run_dir / "config.yaml")
-    records = read_jsonl(run_dir / "interactions.jsonl", check=check_record)
+    records = read_interactions(run_dir / "interactions.jsonl")
     # A manifest still RUNNING means the session never reached its end: it was killed.
     status = manifest["status"] if manifest["status"] != "RUNNING" else "KILLED"
     tags = {**manifest["tags"], "git_commit": git_commit(Path(manifest["launch_dir"]))}
@@ -138,9 +138,9 @@ def sync_run(run_dir: Path, uri: str | None = None) -> dict[str, Any]:
         tracker = MlflowTracker(uri, manifest["experiment"], cfg, run_dir, tags, manifest["run_name"])
         tracker.start(tags.get("session_id", run_dir.name), resumed=True)  # reopen and repair, if it exists
         tracker.catch_up(records)
-        finished_laps = {r["lap"] for r in records} if status == "FINISHED" else set()
+        finished_laps = {r.lap for r in records} if status == "FINISHED" else set()
         for lap in sorted(finished_laps):
-            tracker.log_lap(lap, per_lap_metrics([r for r in records if r["lap"] == lap], lap)[f"lap_{lap}"])
+            tracker.log_lap(lap, per_lap_metrics([r for r in records if r.lap == lap], lap)[f"lap_{lap}"])
         tracker.finish(status, timeout_s=600, warn=False)
         if isinstance(tracker.error, ExorunError):
             raise tracker.error
