@@ -15,6 +15,7 @@ from typing import Any
 from omegaconf import DictConfig, OmegaConf
 
 from exorun.app.config import settings
+from exorun.app.sync_cli import SYNC_COMMAND
 from exorun.frameworks.base import Policy
 from exorun.interpret.base import Interpreter
 from exorun.records.store import ParticipantStore
@@ -149,7 +150,7 @@ def build_tracker(cfg: DictConfig, run_dir: Path, launch_dir: Path, parent: Any 
     }
     uri = resolve_uri(str(t.uri), launch_dir)
     if tracking_mode(cfg, live or parent is not None) == "background":
-        return BackgroundTracker(uri, str(t.experiment), run_dir, tags, run_dir.name, launch_dir)
+        return BackgroundTracker(uri, str(t.experiment), run_dir, tags, run_dir.name, launch_dir, SYNC_COMMAND)
     return MlflowTracker(
         uri,
         str(t.experiment),

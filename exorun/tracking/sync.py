@@ -3,7 +3,7 @@
 `import mlflow` plus opening its SQLite store costs ≈1.2 s of CPU per process, about twice
 what a decision-level simulated session computes. With `tracking.mode=background` the
 session process never imports mlflow: it writes a manifest (`mlflow.json`) beside its
-records and, when it ends, starts a detached `python -m exorun.tracking.sync RUN_DIR` that
+records and, when it ends, starts a detached `exorun-sync --quiet RUN_DIR` (`exorun.app.sync_cli`) that
 logs the finished run through the same `MlflowTracker` the foreground mode uses. The JSONL
 records are the source of truth either way, so `exorun-sync RUN_DIR` can (re-)log any run:
 one whose background logging failed, or one killed before it could start it.
@@ -20,12 +20,10 @@ one line, exiting 2.
 
 from __future__ import annotations
 
-import argparse
 import contextlib
 import fcntl
 import os
 import subprocess
-import sys
 from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -41,10 +39,8 @@ from exorun.tracking.manifest import (
     mark_synced,
     read_manifest,
     read_run_id,
-    read_sync_marker,
     write_manifest,
 )
-from exorun.tracking.remote import check_uri
 
 
 class BackgroundTracker:
@@ -59,8 +55,12 @@ class BackgroundTracker:
         tags: Mapping[str, str],
         run_name: str,
         launch_dir: Path,
+        sync_command: Sequence[str],
     ):
         self.run_dir = run_dir
+        # What syncs the run when it ends (`exorun-sync`'s module, given by the composition root:
+        # the command line is the application's, this layer only starts it).
+        self.sync_command = list(sync_command)
         self.uri = uri
         self.experiment = experiment
         self.tags = dict(tags)
@@ -80,17 +80,18 @@ class BackgroundTracker:
         if self.pid is not None:
             return
         write_manifest(self, status)
-        self.pid = spawn_sync(self.run_dir)
+        self.pid = spawn_sync(self.run_dir, self.sync_command)
 
     def describe(self) -> str:
         return f"MLflow: logging this run in the background (pid {self.pid}) to {self.uri}; log {self.run_dir / LOG}"
 
 
-def spawn_sync(run_dir: Path) -> int:
-    """A detached child in its own session: it outlives exorun and ignores the terminal's ^C."""
+def spawn_sync(run_dir: Path, command: Sequence[str]) -> int:
+    """`command --quiet RUN_DIR` as a detached child in its own session: it outlives exorun and
+    ignores the terminal's ^C."""
     with open(run_dir / LOG, "ab") as log:
         proc = subprocess.Popen(
-            [sys.executable, "-m", "exorun.tracking.sync", "--quiet", str(run_dir)],
+            [*command, "--quiet", str(run_dir)],
             stdin=subprocess.DEVNULL,
             stdout=log,
             stderr=log,
@@ -161,86 +162,3 @@ def _load_config(path: Path) -> Any:
     if not OmegaConf.is_dict(cfg):
         raise CorruptFileError(f"{path} is not a valid config (not a mapping); nothing was logged from this run.")
     return cfg
-
-
-def pending_runs(root: Path) -> tuple[list[Path], list[CorruptFileError]]:
-    """Run directories under `root` that have a manifest but no completed sync, and the
-    damaged `mlflow_sync.json` files found on the way (those runs are left alone)."""
-    pending, damaged = [], []
-    for manifest in sorted(root.rglob(MANIFEST)):
-        try:
-            if read_sync_marker(manifest.parent) is None:
-                pending.append(manifest.parent)
-        except CorruptFileError as exc:
-            damaged.append(exc)
-    return pending, damaged
-
-
-def one_line(exc: BaseException) -> str:
-    return " ".join(str(exc).split())
-
-
-def main(argv: list[str] | None = None) -> int:
-    """Exit 0 when every run is in MLflow; 2 when a file or the store needs the operator
-    (printed as one line each, no traceback); 1 when MLflow failed otherwise."""
-    parser = argparse.ArgumentParser(
-        prog="exorun-sync",
-        description="Log exorun runs to MLflow from their files (idempotent; a run left half-logged by a kill "
-        "is repaired). A run directory is synced even if it was synced before; a parent directory syncs every "
-        "run under it not yet synced.",
-    )
-    parser.add_argument("paths", nargs="+", type=Path, help="run directories, or directories containing them")
-    parser.add_argument("--uri", help="tracking URI to log to instead of the one the run recorded")
-    parser.add_argument("--quiet", action="store_true", help="no progress lines (the background mode)")
-    parser.add_argument(
-        "--allow-remote",
-        action="store_true",
-        help="allow a --uri off this machine (it receives interactions.jsonl, i.e. every transcript)",
-    )
-    args = parser.parse_args(argv)
-    os.umask(0o077)  # what it writes beside the records is participant data too
-    if args.uri:
-        try:
-            check_uri(args.uri, allow_remote=args.allow_remote, key="--uri")
-        except ExorunError as exc:
-            print(f"exorun-sync: {one_line(exc)} (for exorun-sync: pass --allow-remote)", file=sys.stderr)
-            return 2
-
-    runs: list[Path] = []
-    rc = 0
-    for path in args.paths:
-        if not path.is_dir():
-            print(f"exorun-sync: {path} is not a directory", file=sys.stderr)
-            return 2
-        if (path / MANIFEST).exists():
-            runs.append(path)
-        elif not any(path.rglob(MANIFEST)):
-            print(f"exorun-sync: no exorun run with MLflow tracking under {path}", file=sys.stderr)
-            return 2
-        else:
-            pending, damaged = pending_runs(path)
-            runs.extend(pending)
-            for exc in damaged:
-                print(f"exorun-sync: {one_line(exc)}", file=sys.stderr)
-                rc = 2
-    if not runs and rc == 0:
-        print(f"every run under {', '.join(map(str, args.paths))} is already in MLflow")
-        return 0
-    for run_dir in runs:
-        try:
-            done = sync_run(run_dir.resolve(), args.uri)
-        except ExorunError as exc:  # a damaged file or an unusable store: the operator's to fix
-            print(f"exorun-sync: {run_dir}: {one_line(exc)}", file=sys.stderr)
-            rc = 2
-            continue
-        except (RuntimeError, OSError, ValueError) as exc:
-            print(f"exorun-sync: {run_dir}: {one_line(exc)}", file=sys.stderr)
-            rc = max(rc, 1)
-            continue
-        if not args.quiet:
-            print(f"{run_dir}: run {done['run_id']} {done['status']}, {done['iterations']} iterations → {done['uri']}")
-    return rc
-
-
-if __name__ == "__main__":
-    sys.exit(main())
