@@ -23,7 +23,8 @@ DELAY_MAX_S = 0.3  # assistance delay: 0–0.3 s behind the estimated moment
 # over-temperature error trips near the top of it; a cut-off above it would never act).
 TEMPERATURE_CUTOFF_RANGE_C = (40.0, 100.0)
 REPLY_TIMEOUT_RANGE_S = (1e-4, 0.1)  # how long the driver waits for a motor's reply
-MAX_RATE_HZ = 5000.0  # the fastest control loop the config accepts (ticks per second)
+MIN_RATE_HZ = 10.0  # the slowest control loop the config accepts (ticks per second)
+MAX_RATE_HZ = 5000.0  # the fastest
 # Upper bounds of the loop's own timing limits (the lower bounds are > 0 or >= 0, below).
 WATCHDOG_MAX_S = 1.0
 FADE_MAX_S = 2.0

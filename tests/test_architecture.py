@@ -26,8 +26,8 @@ PKG = ROOT / "exorun"
 LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("ground", ("exorun.types", "exorun.errors", "exorun.netloc", "exorun.safety", "exorun.settings")),
     ("components", ("exorun.perception", "exorun.interpret", "exorun.bandit", "exorun.hardware")),
-    ("device and records", ("exorun.control", "exorun.records")),
-    ("learning and tracking", ("exorun.device", "exorun.metrics", "exorun.frameworks", "exorun.tracking")),
+    ("control and records", ("exorun.control", "exorun.records")),
+    ("device, learning and tracking", ("exorun.device", "exorun.metrics", "exorun.frameworks", "exorun.tracking")),
     ("session", ("exorun.session",)),
     ("simulation", ("exorun.sim",)),
     ("reports", ("exorun.reports",)),

@@ -224,13 +224,11 @@ def test_user_and_participant_must_agree(make_cfg, overrides, words):
 # -- rules between groups --------------------------------------------------------------------------
 
 
-def test_a_bandit_range_past_the_device_envelope_is_refused(make_cfg):
-    with pytest.raises(ConfigError, match=r"`bandit\.scale_range_pct` reaches 30\.0.*`hardware\.scale_max_pct` = 20"):
-        validate(make_cfg("hardware.scale_max_pct=20"))
-    with pytest.raises(ConfigError, match=r"`bandit\.delay_range_s`.*`hardware\.delay_max_s`"):
-        validate(make_cfg("hardware.delay_max_s=0.2"))
-    validate(make_cfg("hardware.scale_max_pct=20", "bandit.scale_range_pct=[0,20]"))
-    validate(make_cfg("hardware.scale_max_pct=20", "framework=f1"))  # no bandit chooses there
+def test_a_device_envelope_narrower_than_the_bandit_range_still_runs(make_cfg):
+    """As before the settings objects: the device clamps what it applies, and F3 credits the arm
+    nearest to what was applied (a refusal here would also block resuming such runs)."""
+    validate(make_cfg("hardware.scale_max_pct=20"))
+    validate(make_cfg("hardware.delay_max_s=0.2"))
 
 
 def test_the_vlm_guard_clamps_to_the_device_envelope(make_cfg):

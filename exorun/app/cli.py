@@ -102,9 +102,7 @@ def run_session(cfg: DictConfig, run_dir: Path, launch_dir: Path, show_progress:
     if cfg.resume and (run_dir / "summary.json").exists():  # finished: touch nothing, not even the CAN log
         return _finished_summary(run_dir), _finish_tracking(cfg, run_dir)
     parts = build_components(cfg, run_dir, launch_dir)
-    check = getattr(parts.interpreter, "check", None)
-    if check is not None:
-        check()  # a VLM server that is down or lacks the model fails here, before any state
+    parts.interpreter.check()  # a VLM server that is down or lacks the model fails here, before any state
     if not cfg.resume:
         run_dir.mkdir(parents=True, exist_ok=True)
         OmegaConf.save(cfg, run_dir / "config.yaml", resolve=True)
@@ -116,8 +114,7 @@ def run_session(cfg: DictConfig, run_dir: Path, launch_dir: Path, show_progress:
         faults = injected_faults(cfg.debug.sigkill_after_records)  # tests' kill-and-resume
         session = Session(spec, parts, run_dir, listeners=listeners, record_listeners=faults)
         result = session.run()
-    describe = getattr(parts.tracker, "describe", None)
-    return result.summary, describe() if describe else None
+    return result.summary, parts.tracker.describe()
 
 
 def _finish_tracking(cfg: DictConfig, run_dir: Path) -> str | None:

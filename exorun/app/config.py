@@ -23,10 +23,15 @@ from exorun.errors import ConfigError
 from exorun.interpret.schema import ENVIRONMENTS, TASKS
 from exorun.safety import (
     DELAY_MAX_S,
+    FADE_MAX_S,
+    HARD_TORQUE_LIMIT_NM,
     MAX_RATE_HZ,
+    MIN_RATE_HZ,
+    RAMP_MAX_S,
     REPLY_TIMEOUT_RANGE_S,
     SCALE_MAX_PCT,
     TEMPERATURE_CUTOFF_RANGE_C,
+    WATCHDOG_MAX_S,
 )
 from exorun.settings import (
     Option,
@@ -259,16 +264,6 @@ def _cross_group(cfg: DictConfig, parts: Mapping[str, Settings]) -> None:
         )
     if OmegaConf.select(cfg, "participant.voice") == "espeak" and parts["asr"].kind != "whisper":
         raise ConfigError("`participant.voice=espeak` produces audio: use it with asr=whisper.")
-    if getattr(parts["framework"], "USES_BANDIT", False):
-        bandit = parts["bandit"]
-        for key, limit_key in (("scale_range_pct", "scale_max_pct"), ("delay_range_s", "delay_max_s")):
-            high, limit = getattr(bandit, key)[1], float(cfg.hardware[limit_key])
-            if high > limit:
-                raise ConfigError(
-                    f"`bandit.{key}` reaches {high}, past the device's envelope (`hardware.{limit_key}` = {limit}): "
-                    "the device would clamp the upper arms and the bandit learn from settings never applied; "
-                    f"lower bandit.{key} or raise hardware.{limit_key}."
-                )
     if who == "simulated":  # the hidden preferences cover every task of the track
         prefs = _section(cfg, "user.preferences")
         for task in cfg.track.tasks:
@@ -283,7 +278,7 @@ def _validate_device(cfg: DictConfig) -> None:
     """The full device path: every limit the control loop and the motors rely on. The device
     layer checks the safety limits again when it is built (defence in depth)."""
 
-    rate_hz = _num(cfg, "hardware.rate_hz", 10.0, MAX_RATE_HZ)
+    rate_hz = _num(cfg, "hardware.rate_hz", MIN_RATE_HZ, MAX_RATE_HZ)
     _bool(cfg, "hardware.realtime")
     if cfg.hardware.kind == "exo" and not cfg.hardware.realtime:
         # Accelerated time ticks as fast as the CPU allows: on real motors that is not a control loop.
@@ -310,16 +305,16 @@ def _validate_device(cfg: DictConfig) -> None:
     _int(cfg, "motor.temperature_offset_c", 0, 100)
     _num(cfg, "motor.max_temperature_c", *TEMPERATURE_CUTOFF_RANGE_C)
     rating_nm = min(abs(t_lo), abs(t_hi))
-    limit = _num(cfg, "hardware.safety.torque_limit_nm", 0.0, 10.0, open_lo=True)
+    limit = _num(cfg, "hardware.safety.torque_limit_nm", 0.0, HARD_TORQUE_LIMIT_NM, open_lo=True)
     if limit > rating_nm:
         raise ConfigError(
             f"`hardware.safety.torque_limit_nm` = {limit} exceeds the motor's torque range "
             f"(`motor.t_range_nm` allows ±{rating_nm} N·m): lower the limit."
         )
     # the watchdog must span at least two ticks, or one late tick faults the device
-    _num(cfg, "hardware.safety.watchdog_s", 2.0 / rate_hz, 1.0)
-    _num(cfg, "hardware.safety.fade_s", 0.0, 2.0)
-    _num(cfg, "hardware.safety.ramp_s", 0.0, 10.0)
+    _num(cfg, "hardware.safety.watchdog_s", 2.0 / rate_hz, WATCHDOG_MAX_S)
+    _num(cfg, "hardware.safety.fade_s", 0.0, FADE_MAX_S)
+    _num(cfg, "hardware.safety.ramp_s", 0.0, RAMP_MAX_S)
     _num(cfg, "hardware.controller.lowpass_hz", 0.1, min(100.0, rate_hz / 2.0))
     motors = _get(cfg, "hardware.motors")
     if not (OmegaConf.is_list(motors) or isinstance(motors, list)) or len(motors) != 2:

@@ -161,7 +161,7 @@ class HumanParticipant(BaseParticipant):
         )
         table.add_row("rating", f"{record.likert}  ({record.episode_end or 'iterating'})")
         table.add_row("device", ", ".join(f"{k} {v}" for k, v in device.items()))
-        for note in record.interpreter.get("notes", []):
+        for note in (record.interpreter or {}).get("notes", []):
             table.add_row("[yellow]notice[/]", note)
         self.console.print(Panel(table, title=f"episode {record.episode} · iteration {record.iteration}"))
 

@@ -34,12 +34,14 @@ def build_device(cfg: DictConfig, world: SimWorld | None, run_dir: Path) -> Devi
     if h.kind == "sim":
         from exorun.sim.device import SimExo
 
-        assert world is not None, "hardware=sim reads the simulated world"
+        if world is None:
+            raise ValueError("hardware=sim reads the simulated world")
         return SimExo(world, float(h.imu_rate_hz), float(h.scale_max_pct), float(h.delay_max_s))
     run_dir.mkdir(parents=True, exist_ok=True)
     controller = build_controller(cfg)  # a bad weights file is refused before any bus is opened
     if h.kind == "mock":
-        assert world is not None, "hardware=mock's wearer walks the simulated world"
+        if world is None:
+            raise ValueError("hardware=mock's wearer walks the simulated world")
         return build_mock(cfg, world, run_dir, controller)
     return build_exo(cfg, run_dir, controller)
 
@@ -53,7 +55,11 @@ def build_mock(cfg: DictConfig, world: SimWorld, run_dir: Path, controller: Assi
     h = cfg.hardware
     channel = str(h.can.channel or virtual_channel())
     bus = can.Bus(interface="virtual", channel=channel)
-    rig = MockRig(world, motor_specs(h), motor_ranges(cfg.motor), float(h.rate_hz), float(h.mass_kg), channel)
+    try:
+        rig = MockRig(world, motor_specs(h), motor_ranges(cfg.motor), float(h.rate_hz), float(h.mass_kg), channel)
+    except BaseException:  # refused: the bus it would have talked on is closed too
+        bus.shutdown()
+        raise
     try:
         device = build_exo(cfg, run_dir, controller, bus=bus, imu=rig.imu, before_collect=rig.step)
     except BaseException:

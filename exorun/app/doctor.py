@@ -45,7 +45,7 @@ from exorun.records.jsonl import (
 )
 from exorun.records.lock import describe_holder, holder_info
 from exorun.records.validate import JSON_CHECKS, JSONL_CHECKS, check_device_checkpoint
-from exorun.safety import DELAY_MAX_S, MAX_RATE_HZ, SCALE_MAX_PCT
+from exorun.safety import DELAY_MAX_S, MAX_RATE_HZ, MIN_RATE_HZ, SCALE_MAX_PCT
 
 LOCK_NAME = ".exorun.lock"
 SKIPPED_DIRS = {"mlruns", "mlartifacts", "audio", "figures", "__pycache__"}  # never hold exorun's own files
@@ -111,7 +111,7 @@ def jsonl_check(path: Path) -> Check | None:
 
 # `hardware.*` keys a device checkpoint is checked against, with the ranges exorun.app.config accepts.
 DEVICE_LIMITS = {
-    "rate_hz": (10.0, MAX_RATE_HZ),
+    "rate_hz": (MIN_RATE_HZ, MAX_RATE_HZ),
     "scale_max_pct": (0.0, SCALE_MAX_PCT),
     "delay_max_s": (0.0, DELAY_MAX_S),
 }

@@ -72,7 +72,7 @@ def needs_world(cfg: DictConfig) -> bool:
     its IMU off it; a real participant on the real device with a real camera needs none."""
     return (
         cfg.participant.kind == "simulated"
-        or getattr(settings(cfg, "camera"), "NEEDS_WORLD", False)
+        or settings(cfg, "camera").NEEDS_WORLD
         or cfg.hardware.kind in SIMULATED_HARDWARE
     )
 

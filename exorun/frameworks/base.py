@@ -58,7 +58,6 @@ class FrameworkSettings(Option):
     """The keys every `framework=` option has; subclasses build their policy."""
 
     SECTION = "framework"
-    USES_BANDIT = False  # learns with the `bandit` group's LinUCB bandits
 
     name: str = matching(r"[A-Za-z0-9_-]{1,32}", "use 1–32 letters, digits, - or _ (it names runs and records).")
     loop: bool = boolean()  # iterate while the rating is below threshold

@@ -119,7 +119,6 @@ class F3Settings(FrameworkSettings):
     """`framework=f3|f3_single`: the `bandit` group's LinUCB bandits choose; the loop iterates."""
 
     KIND = "bandit"
-    USES_BANDIT = True
 
     def build(self, wiring: Wiring) -> F3Policy:
         b: BanditSettings | None = wiring.bandit

@@ -43,4 +43,8 @@ class InterpreterOutput:
 class Interpreter(Protocol):
     name: str
 
+    def check(self) -> None:
+        """Before a session starts: a server that is down or lacks the model fails here (an
+        offline interpreter has nothing to check)."""
+
     def interpret(self, request: InterpreterInput) -> InterpreterOutput: ...

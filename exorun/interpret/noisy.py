@@ -45,6 +45,9 @@ class NoisyRulesInterpreter:
         self.ignore_imu_rate = ignore_imu_rate
         self.flip_rate = flip_rate
 
+    def check(self) -> None:
+        """Offline: nothing to reach."""
+
     def interpret(self, request: InterpreterInput) -> InterpreterOutput:
         rng = keyed_rng(self.seed, "noisy", request.key, request.transcript)
         notes = []

@@ -114,6 +114,9 @@ class RulesInterpreter:
     def __init__(self, thresholds: PitchThresholds | None = None):
         self.th = thresholds or PitchThresholds()
 
+    def check(self) -> None:
+        """Offline: nothing to reach."""
+
     def interpret(self, request: InterpreterInput) -> InterpreterOutput:
         t0 = time.perf_counter()
         notes: list[str] = []

@@ -94,9 +94,10 @@ class Interaction:
     params_before: Params = field(metadata=_schema_of(PARAMS_SCHEMA))
     params_after: Params = field(metadata=_schema_of(PARAMS_SCHEMA))
     decision: dict[str, Any] = field(metadata=_schema_of({"type": "object"}))
-    # Required of every record written; optional on read (the first records had neither).
-    interpreter: dict[str, Any] = field(metadata=_schema_of(INTERPRETER_SCHEMA, optional=True))
-    speech: dict[str, Any] = field(metadata=_schema_of(SPEECH_SCHEMA, optional=True))
+    # Every session writes both; None only for a record read back from the first runs, which had
+    # neither (written back without them, exactly as they were).
+    interpreter: dict[str, Any] | None = field(metadata=_schema_of(INTERPRETER_SCHEMA, optional=True))
+    speech: dict[str, Any] | None = field(metadata=_schema_of(SPEECH_SCHEMA, optional=True))
     likert: int = field(metadata=_schema_of({"type": "integer", "minimum": 1, "maximum": 7}))
     reward: float = field(metadata=_schema_of({"type": "number", "minimum": -1, "maximum": 1}))
     episode_end: str | None = field(metadata=_schema_of({"enum": [None, *EPISODE_ENDS]}))
@@ -117,7 +118,7 @@ class Interaction:
                 value = value.to_dict()
             elif isinstance(value, dict):
                 value = copy.deepcopy(value)  # the caller may change its dict; the record stays
-            if value is not None or f.name != "context":  # optional: absent, not null
+            if value is not None or not f.metadata["optional"]:  # an optional field: absent, never null
                 d[f.name] = value
         return d
 
@@ -130,7 +131,7 @@ class Interaction:
         kw["params_before"] = Params.from_dict(record["params_before"])
         kw["params_after"] = Params.from_dict(record["params_after"])
         for name in ("interpreter", "speech"):  # absent from the earliest records
-            kw.setdefault(name, {})
+            kw.setdefault(name, None)
         return cls(**copy.deepcopy(kw))
 
     def with_context(self, **context: Any) -> Interaction:

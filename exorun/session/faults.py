@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import os
 import signal
-from typing import Any
 
+from exorun.records.interaction import Interaction
 from exorun.session.ports import RecordListener
 
 
@@ -18,7 +18,7 @@ class SigkillAfterRecords:
     def __init__(self, records: int):
         self.records = records
 
-    def __call__(self, record: dict[str, Any], count: int) -> None:
+    def __call__(self, record: Interaction, count: int) -> None:
         if count == self.records:
             os.kill(os.getpid(), signal.SIGKILL)
 

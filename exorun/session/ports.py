@@ -87,6 +87,9 @@ class Tracker(Protocol):
 
     def finish(self, status: str, summary: dict[str, Any] | None = None) -> None: ...
 
+    def describe(self) -> str | None:
+        """One line for the operator: where the run is being logged (None: nowhere)."""
+
 
 class Camera(Protocol):
     """The episode's frame (any `exorun.perception.camera.FrameSource`); None without a camera."""

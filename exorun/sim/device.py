@@ -9,13 +9,14 @@ from __future__ import annotations
 from typing import Any
 
 from exorun.errors import DeviceFault
-from exorun.safety import clamp_params
+from exorun.safety import check_envelope, clamp_params
 from exorun.sim.world import SimWorld
 from exorun.types import ImuWindow, Params
 
 
 class SimExo:
     def __init__(self, world: SimWorld, imu_rate_hz: float, scale_max_pct: float, delay_max_s: float):
+        check_envelope(scale_max_pct, delay_max_s)  # refused at construction, like the real device
         self.world = world
         self.imu_rate_hz = imu_rate_hz
         self.scale_max_pct = scale_max_pct

@@ -23,6 +23,7 @@ class GaitImuReader:
         self._chunk: GaitChunk | None = None
         self._i = 0
         self._visit = 0
+        self._last = (0.0, 0.0, 0.0, 0.0)  # hip angle, velocity (right, left) at the last sample
         self.silent = False  # fault injection: the IMU stops delivering samples
 
     def _ensure(self) -> None:
@@ -60,5 +61,5 @@ class GaitImuReader:
         return c.inputs["right"][i], c.inputs["left"][i], now_s, c.pelvis_acc[i]
 
     def hip(self) -> tuple[np.ndarray, np.ndarray]:
-        ar, al, vr, vl = getattr(self, "_last", (0.0, 0.0, 0.0, 0.0))
+        ar, al, vr, vl = self._last
         return np.array([ar, al]), np.array([vr, vl])
