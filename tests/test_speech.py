@@ -118,7 +118,7 @@ def test_reprompt_on_silence_then_continue(make_cfg, tmp_path):
     parts.participant.utter = sometimes_silent
     result = Session(session_spec(cfg), parts, tmp_path / "r").run()
     first = result.records[0]
-    assert first["speech"]["reprompts"] == 1 and len(first["speech"]["audio"]) == 2
+    assert first.speech["reprompts"] == 1 and len(first.speech["audio"]) == 2
 
 
 def test_speech_and_voice_settings_build_what_the_config_describes(make_cfg, tmp_path):
