@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import contextlib
 import errno
-import importlib.util
 import os
 import re
 import shutil
@@ -19,7 +18,7 @@ from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 from rich.console import Console
 
-from exorun.app.config import validate
+from exorun.app.config import SOURCE_CONF, conf_is_packaged, validate
 from exorun.app.factory import build_components, session_spec
 from exorun.app.sweep import record_failed_job
 from exorun.app.ui import SessionProgress
@@ -38,13 +37,8 @@ RUN_MARKERS = ("session.json", "interactions.jsonl", "summary.json", "sessions",
 
 
 def config_path() -> str:
-    """The installed wheel ships conf/ as `exorun.conf`; a source checkout reads conf/ directly."""
-    try:
-        if importlib.util.find_spec("exorun.conf") is not None:
-            return "pkg://exorun.conf"
-    except ModuleNotFoundError:
-        pass
-    return str(Path(__file__).resolve().parents[2] / "conf")
+    """Hydra's search path for the shipped config groups (`exorun.app.config.conf_is_packaged`)."""
+    return "pkg://exorun.conf" if conf_is_packaged() else str(SOURCE_CONF)
 
 
 OmegaConf.register_new_resolver("exorun.run_dir", lambda resume, default: resume if resume else default, replace=True)

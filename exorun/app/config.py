@@ -11,10 +11,13 @@ from __future__ import annotations
 
 import functools
 import importlib
+import importlib.util
 import math
 import re
 from collections.abc import Iterable, Iterator, Mapping
 from importlib import resources
+from importlib.abc import Traversable
+from pathlib import Path
 from typing import Any
 
 from omegaconf import DictConfig, OmegaConf
@@ -175,12 +178,29 @@ def _settings_class(section: str, target: str) -> type[Settings]:
     return cls
 
 
+SOURCE_CONF = Path(__file__).resolve().parents[2] / "conf"
+
+
+def conf_is_packaged() -> bool:
+    """An installed wheel ships conf/ as `exorun.conf`; a source checkout (where `exorun` may be
+    imported from the tree, beside an installed copy) has conf/ at its top."""
+    try:
+        return importlib.util.find_spec("exorun.conf") is not None
+    except ModuleNotFoundError:
+        return False
+
+
+def shipped_conf() -> Traversable:
+    """The config groups exorun ships (see `conf_is_packaged`)."""
+    return resources.files("exorun.conf") if conf_is_packaged() else SOURCE_CONF
+
+
 @functools.cache
 def shipped_targets(section: str) -> dict[str | None, str]:
     """`kind` → `_target_` of each option exorun ships for `section` (conf/<group>/*.yaml);
     the kind is None for a section without one (`bandit`, `participant.espeak`)."""
     group, _, inner = section.partition(".")
-    folder = resources.files("exorun.conf") / group
+    folder = shipped_conf() / group
     out: dict[str | None, str] = {}
     if not folder.is_dir():
         return out
