@@ -45,6 +45,7 @@ from exorun.reports.figures import fig_comparison, fig_outcomes, fig_satisfactio
 from exorun.reports.report import render_report
 from exorun.reports.study_summary import episode_rows, summarize
 from exorun.reports.table import fmt
+from exorun.safety import DELAY_MAX_S, SCALE_MAX_PCT
 from exorun.session.faults import injected_faults
 from exorun.session.session import Session
 from exorun.sim.population import draw_user
@@ -66,7 +67,7 @@ MAX_COHORT = 1000  # participants; each runs every framework in this one process
 MIN_RESAMPLES, MAX_RESAMPLES = 100, 100_000
 # Population jitter (standard deviations), bounded by what the drawn values may span: the
 # parameter envelope (0–30 %, 0–0.3 s), the tilt a mounted IMU accepts, a factor of e.
-POPULATION_SD_MAX = {"scale_sd_pct": 30.0, "delay_sd_s": 0.3, "tilt_sd_deg": 45.0, "weight_cv": 1.0}
+POPULATION_SD_MAX = {"scale_sd_pct": SCALE_MAX_PCT, "delay_sd_s": DELAY_MAX_S, "tilt_sd_deg": 45.0, "weight_cv": 1.0}
 STUDY_NAME = re.compile(r"[A-Za-z0-9_.-]{1,64}")
 # Overrides a resume does not pass on: a fault injected once is not injected again (as for
 # a resumed session), and `resume=` belongs to the invocation, not to the study.
