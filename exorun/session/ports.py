@@ -15,11 +15,10 @@ from typing import Any, Protocol, runtime_checkable
 
 from exorun.perception.asr import Heard, Speech, Utterance
 from exorun.records.interaction import Interaction
-from exorun.types import Frame, Params
+from exorun.types import Params
 
 __all__ = [
     "BaseParticipant",
-    "Camera",
     "Heard",
     "Participant",
     "RecordListener",
@@ -89,12 +88,6 @@ class Tracker(Protocol):
 
     def describe(self) -> str | None:
         """One line for the operator: where the run is being logged (None: nowhere)."""
-
-
-class Camera(Protocol):
-    """The episode's frame (any `exorun.perception.camera.FrameSource`); None without a camera."""
-
-    def capture(self, label: str, task: str | None = None) -> Frame | None: ...
 
 
 class RecordListener(Protocol):

@@ -25,11 +25,11 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import yaml
 
 from exorun.errors import CorruptFileError
 from exorun.perception.audio import Audio, write_wav
+from exorun.perception.camera import load_image
 from exorun.records.interaction import Interaction
 from exorun.records.jsonl import JsonlWriter, corrupt_file_error, iter_numbered, read_json, read_jsonl
 from exorun.records.validate import (
@@ -207,7 +207,7 @@ class RunStore:
             problem = "does not exist"
         else:
             try:
-                return Frame(read_png(path), source)
+                return Frame(load_image(path).rgb, source)
             except OSError as exc:  # a damaged PNG is not a disk error
                 problem = f"is not a readable image ({exc})"
         raise CorruptFileError(
@@ -260,14 +260,6 @@ def write_png(path: Path, frame: Frame) -> None:
         Image.fromarray(frame.rgb).save(fh, format="PNG")
         fh.flush()
         os.fsync(fh.fileno())
-
-
-def read_png(path: Path) -> np.ndarray:
-    """The (h, w, 3) uint8 pixels of an image file (`OSError` when it is not a readable one)."""
-    from PIL import Image
-
-    with Image.open(path) as img:
-        return np.asarray(img.convert("RGB"))
 
 
 def write_json(path: Path, data: dict[str, Any]) -> None:

@@ -20,11 +20,12 @@ from exorun.errors import DeviceFault
 from exorun.frameworks.base import Policy
 from exorun.interpret.base import Interpreter
 from exorun.metrics.episodes import per_lap_metrics
+from exorun.perception.camera import FrameSource
 from exorun.perception.pitch import calibrate_baseline_deg, mean_pitch_deg
 from exorun.records.interaction import Interaction
 from exorun.records.store import ParticipantStore
 from exorun.session.clock import now
-from exorun.session.ports import Camera, Participant, RecordListener, Speech, Tracker
+from exorun.session.ports import Participant, RecordListener, Speech, Tracker
 from exorun.session.runstore import Numbered, RunStore
 from exorun.session.states import TERMINAL, Event, State, check_transition, make_event
 from exorun.session.step import IterationStep, Position, Stamp, Unintelligible
@@ -61,7 +62,7 @@ class SessionSpec:
 class Components:
     participant: Participant  # SimulatedParticipant or the operator console (HumanParticipant)
     device: Device
-    camera: Camera
+    camera: FrameSource  # None from capture() without a camera
     interpreter: Interpreter
     policy: Policy
     store: ParticipantStore
