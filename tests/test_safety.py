@@ -10,7 +10,7 @@ import uuid
 import can
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from exorun.app.devices import weights_path
@@ -282,6 +282,7 @@ def test_bad_values_are_one_paragraph_exit_2_and_nothing_written(cli, tmp_path, 
     frac=st.floats(min_value=0.01, max_value=1.0),
     side=st.sampled_from([1.0, -1.0]),
 )
+@example(t_min=-11.963570613722865, t_max=5.0, frac=0.9999999999999999, side=1.0)  # once found by hypothesis
 def test_no_frame_decodes_past_the_limit_for_any_range(t_min, t_max, frac, side):
     """The firmware's truncating codec and float rounding could put a frame a hair past the
     limit (7.0022 N·m for a 7 N·m limit); the driver encodes one step toward zero instead."""
@@ -295,7 +296,9 @@ def test_no_frame_decodes_past_the_limit_for_any_range(t_min, t_max, frac, side)
         assert reported == decoded
     finally:
         bus.shutdown()
-    assert abs(decoded) <= limit and abs(decoded - side * limit) <= 2 * (t_max - t_min) / 4095
+    # Never past the limit; and no further below it than the truncation step plus the one step back
+    # (1e-9: the float arithmetic of those two steps, found by hypothesis at t_max = limit = 5 N·m).
+    assert abs(decoded) <= limit and abs(decoded - side * limit) <= 2 * (t_max - t_min) / 4095 + 1e-9
 
 
 @pytest.mark.parametrize(
