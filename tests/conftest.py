@@ -126,6 +126,7 @@ PROCESS_MODULES = {
     "test_concurrency",
     "test_console",
     "test_integrity",
+    "test_loop_process",
     "test_mlflow_integrity",
     "test_os_errors",
     "test_resume_checks",

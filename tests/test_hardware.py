@@ -242,13 +242,14 @@ def test_torque_limit_holds_under_random_parameter_changes(demo_model, changes):
 # -- the mock device: safety under faults --------------------------------------------------
 @pytest.fixture
 def mock_device(make_cfg, tmp_path):
-    """`hardware=mock` as the session gets it: a MockExo (`.device`, the real ExoDevice; `.rig`,
-    the simulated motors and wearer)."""
+    """`hardware=mock` in the test's own process (`hardware.loop.process=false`), so faults can be
+    injected into the rig: a MockExo (`.device`, the real ExoDevice; `.rig`, the simulated motors
+    and wearer). The loop process runs this very object (tests/test_loop_process.py)."""
     from exorun.app.devices import build_device
     from exorun.app.factory import build_world
 
     def _make(*overrides):
-        cfg = make_cfg("hardware=mock", "hardware.can.log=null", *overrides)
+        cfg = make_cfg("hardware=mock", "hardware.can.log=null", "hardware.loop.process=false", *overrides)
         world = build_world(cfg)
         return build_device(cfg, world, tmp_path), world
 

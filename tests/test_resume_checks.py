@@ -204,11 +204,12 @@ def mock_checkpoint(mock_run) -> dict[str, Any]:
 
 @pytest.fixture
 def fresh_mock(make_cfg, tmp_path):
-    """A MockExo: `.device` the real ExoDevice (clock, ramp, counters), `.walked` the simulated wearer's gait."""
+    """A MockExo in the test's process (`hardware.loop.process=false`, so its internals can be read):
+    `.device` the real ExoDevice (clock, ramp, counters), `.walked` the simulated wearer's gait."""
     from exorun.app.devices import build_device
     from exorun.app.factory import build_world
 
-    cfg = make_cfg("hardware=mock", "hardware.can.log=null", *MOCK[1:])
+    cfg = make_cfg("hardware=mock", "hardware.can.log=null", "hardware.loop.process=false", *MOCK[1:])
     mock = build_device(cfg, build_world(cfg), tmp_path)
     yield mock
     for bus in [mock.device.motors.bus, mock.rig.bus]:

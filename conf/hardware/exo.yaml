@@ -28,6 +28,17 @@ safety:
   watchdog_s: 0.05        # no motor reply or IMU sample for this long → zero torque, fault
   fade_s: 0.05            # torque fades to zero over this on stop, SIGINT or an exception
   ramp_s: 1.0             # parameter changes ramp over this
+loop:                     # the control loop runs in its own process, the sole owner of the CAN bus
+  process: true           # false: in the session's process (mock only; for profiling and debugging)
+  # Real-time settings of the loop process, taken when the kernel allows them and reported in
+  # summary.json (device.process.realtime) either way; only real time uses them.
+  priority: 80            # SCHED_FIFO priority 1–99 (0: the ordinary scheduler)
+  cpu: null               # pin the loop process to this CPU (null: any)
+  lock_memory: true       # mlockall: no page faults in the tick path
+  gc_freeze: true         # collect once, freeze and disable the garbage collector in the loop
+  session_timeout_s: 0.5  # the loop fades to zero and disables the motors when the session is silent this long
+  loop_timeout_s: 0.5     # the session stops when the loop has published nothing for this long
+  warn_missed_rate: 0.001 # live warning when more than this share of deadlines is missed (real time)
 controller:
   weights: null           # null: the packaged SYNTHETIC demo weights
   lowpass_hz: 6.0

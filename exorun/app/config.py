@@ -13,6 +13,7 @@ import functools
 import importlib
 import importlib.util
 import math
+import os
 import re
 from collections.abc import Iterable, Iterator, Mapping
 from importlib import resources
@@ -306,6 +307,7 @@ def _validate_device(cfg: DictConfig) -> None:
             "`hardware.realtime` = false with `hardware=exo`: the real exoskeleton runs only in real time. "
             "Accelerated time is for the simulated device path (`hardware=mock`)."
         )
+    _validate_loop(cfg)
     _choice(cfg, "hardware.can.interface", ("socketcan",) if cfg.hardware.kind == "exo" else ("virtual",))
     _num(cfg, "hardware.mass_kg", 20.0, 200.0)
     _num(cfg, "hardware.can.reply_timeout_s", *REPLY_TIMEOUT_RANGE_S)
@@ -347,6 +349,27 @@ def _validate_device(cfg: DictConfig) -> None:
             raise ConfigError(f"`hardware.motors.{i}.sign` = {sign}: it must be 1 or -1.")
     if {str(m.side) for m in motors} != {"left", "right"} or motors[0].id == motors[1].id:
         raise ConfigError("`hardware.motors` must be one left and one right motor with different CAN ids.")
+
+
+def _validate_loop(cfg: DictConfig) -> None:
+    """The control-loop process: where it runs, its real-time request, the timeouts either side
+    uses to notice the other has died."""
+    if not _bool(cfg, "hardware.loop.process") and cfg.hardware.kind == "exo":
+        raise ConfigError(
+            "`hardware.loop.process` = false with `hardware=exo`: on the real exoskeleton the control loop runs "
+            "in its own process, so nothing the session does can hold up a tick or leave torque on after a crash."
+        )
+    _int(cfg, "hardware.loop.priority", 0, 99)
+    cpu = _get(cfg, "hardware.loop.cpu")
+    if cpu is not None:
+        _int(cfg, "hardware.loop.cpu", 0, (os.cpu_count() or 1) - 1)
+    _bool(cfg, "hardware.loop.lock_memory")
+    _bool(cfg, "hardware.loop.gc_freeze")
+    # At least a few heartbeats (10 ms apart) and a few ticks; at most what a wearer should
+    # walk with assistance nobody is watching.
+    _num(cfg, "hardware.loop.session_timeout_s", 0.05, 2.0)
+    _num(cfg, "hardware.loop.loop_timeout_s", 0.05, 2.0)
+    _probability(cfg, "hardware.loop.warn_missed_rate")
 
 
 def _participant_id(cfg: DictConfig) -> str:

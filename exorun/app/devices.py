@@ -1,6 +1,11 @@
 """Build the session's device from config, whatever `hardware.kind` says: `sim` (the
 decision-level `SimExo`), `mock` (the real device on the simulated rig) or `exo` (the real
-device on socketcan). torch and python-can load only for the two that need them."""
+device on socketcan).
+
+For `mock` and `exo` the control loop runs in its own process (`hardware.loop.process`, the
+default; `exorun.device.loop_process`): the session gets a `LoopProcess`, and the loop process
+calls `build_mock_in_loop` / `build_exo_in_loop` here to build the device it alone owns. torch
+and python-can load only where they are needed."""
 
 from __future__ import annotations
 
@@ -19,6 +24,7 @@ if TYPE_CHECKING:
     from exorun.control.loop import AssistController
     from exorun.device.base import Device
     from exorun.device.exo import ExoDevice
+    from exorun.device.loop_process import LoopProcess
     from exorun.hardware.imu import ImuReader
     from exorun.hardware.mit_codec import MotorRanges
     from exorun.hardware.motor import MotorSpec
@@ -38,6 +44,8 @@ def build_device(cfg: DictConfig, world: SimWorld | None, run_dir: Path) -> Devi
             raise ValueError("hardware=sim reads the simulated world")
         return SimExo(world, float(h.imu_rate_hz), float(h.scale_max_pct), float(h.delay_max_s))
     run_dir.mkdir(parents=True, exist_ok=True)
+    if bool(h.loop.process):
+        return build_loop_process(cfg, world, run_dir)
     controller = build_controller(cfg)  # a bad weights file is refused before any bus is opened
     if h.kind == "mock":
         if world is None:
@@ -46,22 +54,74 @@ def build_device(cfg: DictConfig, world: SimWorld | None, run_dir: Path) -> Devi
     return build_exo(cfg, run_dir, controller)
 
 
-def build_mock(cfg: DictConfig, world: SimWorld, run_dir: Path, controller: AssistController) -> MockExo:
-    """The real device on the simulated rig (`exorun.sim.rig`), over a private virtual bus."""
-    import can
+def build_loop_process(cfg: DictConfig, world: SimWorld | None, run_dir: Path) -> LoopProcess:
+    """The control loop in its own process, started and built (motors not yet enabled): a
+    refused config (weights, limits, a CAN interface that is down) raises here."""
+    from omegaconf import OmegaConf
 
+    from exorun.device.loop_process import LoopProcess, LoopSpec
+    from exorun.device.realtime import RealtimeRequest
+
+    h, loop = cfg.hardware, cfg.hardware.loop
+    # Plain data crosses the spawn: the hardware and motor groups, resolved.
+    plain = {k: OmegaConf.to_container(cfg[k], resolve=True) for k in ("hardware", "motor")}
+    if h.kind == "mock":
+        if world is None:
+            raise ValueError("hardware=mock's wearer walks the simulated world")
+        build, args = build_mock_in_loop, (plain, world, str(run_dir))
+        scene = lambda: (world.scene.task, world.scene.environment)  # noqa: E731  (the rig mirrors it)
+    else:
+        build, args, scene = build_exo_in_loop, (plain, str(run_dir)), None
+    try:
+        rt = RealtimeRequest(int(loop.priority), loop.cpu, bool(loop.lock_memory), bool(loop.gc_freeze))
+    except ValueError as exc:
+        raise ConfigError(f"`hardware.loop`: {exc}") from None
+    spec = LoopSpec(
+        build,
+        args,
+        realtime=bool(h.realtime),
+        rate_hz=float(h.rate_hz),
+        scale_max_pct=float(h.scale_max_pct),
+        delay_max_s=float(h.delay_max_s),
+        rt=rt,
+        session_timeout_s=float(loop.session_timeout_s),
+        loop_timeout_s=float(loop.loop_timeout_s),
+        warn_missed_rate=float(loop.warn_missed_rate),
+    )
+    return LoopProcess(spec, kind=str(h.kind), scene=scene).start()
+
+
+def build_mock_in_loop(plain: dict[str, Any], world: SimWorld, run_dir: str) -> tuple[MockExo, ExoDevice]:
+    """In the loop process: the real device on the simulated rig (and the device itself)."""
+    from omegaconf import OmegaConf
+
+    cfg = OmegaConf.create(plain)
+    mock = build_mock(cfg, world, Path(run_dir), build_controller(cfg))
+    return mock, mock.device
+
+
+def build_exo_in_loop(plain: dict[str, Any], run_dir: str) -> tuple[ExoDevice, ExoDevice]:
+    """In the loop process: the real device on socketcan."""
+    from omegaconf import OmegaConf
+
+    device = build_exo(OmegaConf.create(plain), Path(run_dir))
+    return device, device
+
+
+def build_mock(cfg: DictConfig, world: SimWorld, run_dir: Path, controller: AssistController) -> MockExo:
+    """The real device on the simulated rig (`exorun.sim.rig`). On a private channel (the
+    default) the two ends are a loopback pair, with no frame copied on the way; on a named
+    `hardware.can.channel`, python-can's virtual bus, which another tool on that channel sees."""
     from exorun.sim.rig import MockExo, MockRig, virtual_channel
 
     h = cfg.hardware
+    interface = "virtual" if h.can.channel else "loopback"
     channel = str(h.can.channel or virtual_channel())
-    bus = can.Bus(interface="virtual", channel=channel)
+    rig = MockRig(
+        world, motor_specs(h), motor_ranges(cfg.motor), float(h.rate_hz), float(h.mass_kg), channel, interface=interface
+    )
     try:
-        rig = MockRig(world, motor_specs(h), motor_ranges(cfg.motor), float(h.rate_hz), float(h.mass_kg), channel)
-    except BaseException:  # refused: the bus it would have talked on is closed too
-        bus.shutdown()
-        raise
-    try:
-        device = build_exo(cfg, run_dir, controller, bus=bus, imu=rig.imu, before_collect=rig.step)
+        device = build_exo(cfg, run_dir, controller, bus=rig.device_bus, imu=rig.imu, before_collect=rig.step)
     except BaseException:
         rig.close()
         raise
@@ -131,13 +191,13 @@ def build_exo(
 def build_controller(cfg: DictConfig) -> AssistController:
     """The TCN biotorque controller and its safety limits from `hardware`."""
     from exorun.control.loop import AssistController
-    from exorun.control.tcn import StreamingTCN, load_tcn
+    from exorun.control.tcn import StreamingTCN, load_tcn_arrays
     from exorun.safety import SafetyConfig
 
     h = cfg.hardware
     path = weights_path(h.controller.weights)
-    try:
-        model, _meta = load_tcn(path)
+    try:  # read without torch (a 2 s import): the loop process never loads it
+        state, config, _meta = load_tcn_arrays(path)
     except Exception as exc:  # not a TCN checkpoint (or a damaged one): say which file, not the unpickler
         raise ConfigError(
             f"`hardware.controller.weights` = {path} is not a TCN checkpoint exorun can load "
@@ -150,7 +210,10 @@ def build_controller(cfg: DictConfig) -> AssistController:
         float(h.safety.ramp_s),
     )
     return AssistController(
-        StreamingTCN(model, batch=2), float(h.rate_hz), safety, lowpass_hz=float(h.controller.lowpass_hz)
+        StreamingTCN.from_state(state, config, batch=2),
+        float(h.rate_hz),
+        safety,
+        lowpass_hz=float(h.controller.lowpass_hz),
     )
 
 

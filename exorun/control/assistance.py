@@ -14,8 +14,12 @@ def assist_torque(
     """Assistance for each side from the delayed biological moment; never beyond ±limit."""
     limit = min(abs(limit_nm), HARD_TORQUE_LIMIT_NM)
     scale = min(SCALE_MAX_PCT, max(0.0, scale_pct)) / 100.0
-    out = np.clip(scale * np.nan_to_num(tau_bio_delayed_nm, nan=0.0, posinf=0.0, neginf=0.0), -limit, limit)
-    return out
+    # = clip(scale · nan_to_num(τ, nan=posinf=neginf=0), ±limit), in three plain ufuncs: both
+    # numpy helpers cost more in Python-level argument handling than the arithmetic itself.
+    tau = np.asarray(tau_bio_delayed_nm)
+    out = np.multiply(scale, np.where(np.isfinite(tau), tau, 0.0))
+    np.maximum(out, -limit, out=out)
+    return np.minimum(out, limit, out=out)
 
 
 class DelayLine:

@@ -6,6 +6,7 @@ a stop, SIGINT or an exception fades torque to zero and disables the motors.
 
 from __future__ import annotations
 
+import math
 import time
 from collections import deque
 from collections.abc import Callable
@@ -22,18 +23,27 @@ from exorun.safety import DELAY_MAX_S, SafetyConfig
 
 @dataclass
 class LoopStats:
-    """Deadline and jitter statistics of a session's control loop."""
+    """Deadline and timing statistics of a session's control loop.
+
+    In real time a tick is released on the period grid and its deadline is the next release: it
+    is missed when it *finishes* after that. Latency is completion − release, so it includes a
+    late wake-up as well as the tick's own compute; jitter is the spread of that latency. In
+    accelerated time there is no clock to be late against: a tick counts as missed when its
+    compute alone took longer than a period (it would miss on the device)."""
 
     period_s: float
     ticks: int = 0
     missed: int = 0
+    skipped: int = 0  # release slots passed over after an overrun (the schedule re-anchors)
+    realtime: bool = False
     # Bounded: a long real-time session keeps the last 100k ticks, not one float per tick forever.
     compute_s: deque[float] = field(default_factory=lambda: deque(maxlen=100_000))
-    jitter_s: deque[float] = field(default_factory=lambda: deque(maxlen=100_000))
+    latency_s: deque[float] = field(default_factory=lambda: deque(maxlen=100_000))
+    elapsed_s: float = 0.0  # wall-clock time the paced ticks spanned (real time only)
     max_torque_nm: float = 0.0  # the largest |torque| the CAN frames carried (decoded from their bytes)
     faults: list[str] = field(default_factory=list)
     # The counters above include earlier processes of the run (a resume merged a checkpoint's);
-    # the compute and jitter percentiles never do: they are this process's own.
+    # the compute and latency percentiles never do: they are this process's own.
     includes_earlier_processes: bool = False
 
     def counters(self) -> dict[str, int | float | list[str]]:
@@ -53,17 +63,22 @@ class LoopStats:
         self.faults[:0] = faults  # the earlier process's faults came first
         self.includes_earlier_processes = True
 
-    def summary(self) -> dict[str, float | int | bool | list[str]]:
+    def summary(self) -> dict[str, float | int | bool | str | list[str]]:
         c = np.asarray(self.compute_s) if self.compute_s else np.zeros(1)
-        j = np.asarray(self.jitter_s) if self.jitter_s else np.zeros(1)
+        lat = np.asarray(self.latency_s) if self.latency_s else np.zeros(1)
+        achieved = self.ticks / self.elapsed_s if self.realtime and self.elapsed_s > 0 else None
         return {
+            "clock": "real" if self.realtime else "accelerated",
             "rate_hz": 1.0 / self.period_s,
+            "achieved_rate_hz": achieved,
             "ticks": self.ticks,
             "missed_deadlines": self.missed,
             "missed_rate": self.missed / max(1, self.ticks),
+            "skipped_ticks": self.skipped,
             "compute_median_us": float(np.median(c) * 1e6),
             "compute_p99_us": float(np.percentile(c, 99) * 1e6),
-            "jitter_p99_us": float(np.percentile(np.abs(j), 99) * 1e6),
+            "latency_p99_us": float(np.percentile(lat, 99) * 1e6),
+            "jitter_p99_us": float(np.percentile(np.abs(lat - np.median(lat)), 99) * 1e6),
             "max_abs_torque_nm": self.max_torque_nm,
             "faults": list(self.faults),
             "includes_earlier_processes": self.includes_earlier_processes,
@@ -114,7 +129,10 @@ class ControlLoop:
         clock: Callable[[], float] = time.perf_counter,
         sleep: Callable[[float], None] | None = time.sleep,
         before_collect: Callable[[float], None] | None = None,
+        after_tick: Callable[[float], bool | None] | None = None,
     ):
+        """`after_tick(now_s)`: called after every tick (the loop process publishes telemetry and
+        reads setpoints there); returning False ends `run_paced`."""
         self.c = controller
         self.motors = motors
         self.read_inputs = read_inputs  # now → (inputs_right, inputs_left, imu_time_s, pelvis_acc)
@@ -122,8 +140,11 @@ class ControlLoop:
         self.clock = clock
         self.sleep = sleep
         self.before_collect = before_collect  # the simulated world advances here
+        self.after_tick = after_tick
         self.stats = LoopStats(self.period_s)
         self.torque = np.zeros(2)
+        self.pelvis = np.zeros(3)  # the last pelvis accelerometer sample
+        self.imu_fresh = False  # whether the last tick brought a new IMU sample
         self.faulted: str | None = None
         self.last_reply_s = 0.0
         self.last_imu_s = 0.0
@@ -132,11 +153,15 @@ class ControlLoop:
     def tick(self, now_s: float) -> None:
         t0 = time.perf_counter()
         if self.faulted:
+            self.imu_fresh = False
             self._command(np.zeros(2), now_s)
+            self.stats.compute_s.append(time.perf_counter() - t0)
             return
         right, left, imu_t, pelvis = self.read_inputs(now_s)
+        self.imu_fresh = imu_t is not None
         if imu_t is not None:
             self.last_imu_s = imu_t
+            self.pelvis = pelvis
             if self.capture is not None:
                 self.capture.append(pelvis)
         torque = self.c.step(right, left, now_s) if imu_t is not None else np.zeros(2)
@@ -176,43 +201,64 @@ class ControlLoop:
             self.torque = np.zeros(2)
 
     def run_for(self, duration_s: float, start_s: float, realtime: bool) -> float:
-        """Ticks for `duration_s`; real time paces on the clock, simulated time just counts."""
+        """Ticks for `duration_s`; real time paces on the clock (`run_paced`), simulated time just
+        counts. Returns the time after the last tick."""
+        if realtime:
+            return self.run_paced(start_s + duration_s)
         n = max(1, round(duration_s / self.period_s))
-        now = start_s
         for i in range(n):
-            scheduled = start_s + i * self.period_s
-            if realtime:
-                now = self.clock()
-                if now < scheduled and self.sleep is not None:
-                    _sleep_until(scheduled, self.clock, self.sleep)
-                    now = self.clock()
-                self.stats.jitter_s.append(now - scheduled)
-                if now - scheduled > self.period_s:
-                    self.stats.missed += 1
-            else:
-                now = scheduled
-            self.tick(now)
+            self.tick(start_s + i * self.period_s)
             self.stats.ticks += 1
-            if not realtime and self.stats.compute_s[-1] > self.period_s:
+            if self.stats.compute_s[-1] > self.period_s:
                 self.stats.missed += 1
+            if self.after_tick is not None:
+                self.after_tick(start_s + i * self.period_s)
         return start_s + n * self.period_s
 
-    def fade_out(self, now_s: float) -> float:
-        """Ramp the last torque to zero over fade_s, then send zero; returns the new time."""
+    def run_paced(self, until_s: float = math.inf) -> float:
+        """Ticks released on the period grid from now until `until_s` (or until `after_tick`
+        returns False). The loop sleeps to each release and never spins: under SCHED_FIFO a
+        spinning loop eats the kernel's real-time budget and gets throttled for tens of ms.
+        After an overrun the schedule re-anchors on the grid ahead of the clock (the slots in
+        between are skipped and counted) rather than running late ticks back to back forever."""
+        self.stats.realtime = True
+        period = self.period_s
+        release = first = self.clock()
+        while release < until_s:
+            now = self.clock()
+            if now < release and self.sleep is not None:
+                self.sleep(release - now)
+                now = self.clock()
+            self.tick(now)
+            done = self.clock()
+            self.stats.ticks += 1
+            self.stats.latency_s.append(done - release)
+            release += period
+            if done > release:  # finished after its next deadline
+                self.stats.missed += 1
+                behind = math.ceil((done - release) / period)
+                self.stats.skipped += behind
+                release += behind * period
+            self.stats.elapsed_s = done - first
+            if self.after_tick is not None and self.after_tick(now) is False:
+                break
+        return release
+
+    def fade_out(self, now_s: float, paced: bool = False) -> float:
+        """Ramp the last torque to zero over fade_s, then send zero; returns the new time.
+        `paced`: one step per period of the real clock (in accelerated time the steps just
+        count), so a person feels the fade rather than a step to zero."""
         steps = max(1, round(self.c.safety.fade_s / self.period_s))
         start = self.torque.copy()
         for i in range(1, steps + 1):
-            now_s += self.period_s
+            if paced and self.sleep is not None:
+                self.sleep(self.period_s)
+                now_s = self.clock()
+            else:
+                now_s += self.period_s
             try:
                 self._command(start * (1 - i / steps), now_s)
             except Exception:
                 break
         self.torque = np.zeros(2)
         return now_s
-
-
-def _sleep_until(deadline: float, clock: Callable[[], float], sleep: Callable[[float], None]) -> None:
-    """Sleep most of the way, spin the last 200 µs (OS sleep granularity is coarser)."""
-    while (remaining := deadline - clock()) > 0:
-        if remaining > 2e-4:
-            sleep(remaining - 2e-4)

@@ -92,7 +92,7 @@ class ExoDevice:
     def __exit__(self, *exc: object) -> None:
         """Fade to zero, disable, close the CAN log and the buses — on every exit, error or not."""
         try:
-            self.now_s = self.loop.fade_out(self.now_s)
+            self.now_s = self.loop.fade_out(self.now_s, paced=self.realtime)
         finally:
             try:
                 self.motors.disable()

@@ -89,73 +89,101 @@ def uint_to_float(u: int, lo: float, hi: float, bits: int) -> float:
     return u * (hi - lo) / ((1 << bits) - 1) + lo
 
 
+# The frames below are packed as one 64-bit big-endian integer: the MIT layout is exactly the
+# fields' bits concatenated (command p16 v12 kp12 kd12 t12; reply id8 p16 v12 t12 temp8 err8),
+# which is the byte list of the firmware's C written in one `to_bytes`. Every field goes through
+# the arithmetic of `float_to_uint` / `uint_to_float`, in the same order (bit-exact).
+
+
+def _uint(x: float, lo: float, hi: float, m: int) -> int:
+    """`float_to_uint` with `m` = 2^bits − 1 (the clamp by comparisons: fewer calls, same value)."""
+    if not math.isfinite(x):
+        raise NonFiniteCommand(f"refusing to encode a non-finite value ({x!r}) for range [{lo}, {hi}]")
+    if x < lo:
+        x = lo
+    elif x > hi:
+        x = hi
+    return int((x - lo) * m / (hi - lo))
+
+
 def pack_command(cmd: Command, r: MotorRanges) -> bytes:
-    p = float_to_uint(cmd.position_rad, r.p_min, r.p_max, 16)
-    v = float_to_uint(cmd.velocity_rad_s, r.v_min, r.v_max, 12)
-    kp = float_to_uint(cmd.kp, r.kp_min, r.kp_max, 12)
-    kd = float_to_uint(cmd.kd, r.kd_min, r.kd_max, 12)
-    t = float_to_uint(cmd.torque_nm, r.t_min, r.t_max, 12)
-    return bytes(
-        [
-            p >> 8,
-            p & 0xFF,
-            v >> 4,
-            ((v & 0xF) << 4) | (kp >> 8),
-            kp & 0xFF,
-            kd >> 4,
-            ((kd & 0xF) << 4) | (t >> 8),
-            t & 0xFF,
-        ]
-    )
+    p = _uint(cmd.position_rad, r.p_min, r.p_max, 0xFFFF)
+    v = _uint(cmd.velocity_rad_s, r.v_min, r.v_max, 0xFFF)
+    kp = _uint(cmd.kp, r.kp_min, r.kp_max, 0xFFF)
+    kd = _uint(cmd.kd, r.kd_min, r.kd_max, 0xFFF)
+    t = _uint(cmd.torque_nm, r.t_min, r.t_max, 0xFFF)
+    return ((p << 48) | (v << 36) | (kp << 24) | (kd << 12) | t).to_bytes(8, "big")
 
 
-def unpack_command(data: bytes, r: MotorRanges) -> Command:
+def unpack_command(data: bytes | bytearray, r: MotorRanges) -> Command:
     if len(data) != 8:
         raise ValueError(f"MIT command must be 8 bytes, got {len(data)}")
-    p = (data[0] << 8) | data[1]
-    v = (data[2] << 4) | (data[3] >> 4)
-    kp = ((data[3] & 0xF) << 8) | data[4]
-    kd = (data[5] << 4) | (data[6] >> 4)
-    t = ((data[6] & 0xF) << 8) | data[7]
+    n = int.from_bytes(data, "big")
     return Command(
-        uint_to_float(p, r.p_min, r.p_max, 16),
-        uint_to_float(v, r.v_min, r.v_max, 12),
-        uint_to_float(kp, r.kp_min, r.kp_max, 12),
-        uint_to_float(kd, r.kd_min, r.kd_max, 12),
-        uint_to_float(t, r.t_min, r.t_max, 12),
+        (n >> 48) * (r.p_max - r.p_min) / 0xFFFF + r.p_min,
+        ((n >> 36) & 0xFFF) * (r.v_max - r.v_min) / 0xFFF + r.v_min,
+        ((n >> 24) & 0xFFF) * (r.kp_max - r.kp_min) / 0xFFF + r.kp_min,
+        ((n >> 12) & 0xFFF) * (r.kd_max - r.kd_min) / 0xFFF + r.kd_min,
+        (n & 0xFFF) * (r.t_max - r.t_min) / 0xFFF + r.t_min,
     )
 
 
 def pack_reply(reply: Reply, r: MotorRanges) -> bytes:
-    p = float_to_uint(reply.position_rad, r.p_min, r.p_max, 16)
-    v = float_to_uint(reply.velocity_rad_s, r.v_min, r.v_max, 12)
-    t = float_to_uint(reply.torque_nm, r.t_min, r.t_max, 12)
-    temp = min(255, max(0, int(reply.temperature_c) + r.temperature_offset_c))
-    return bytes(
-        [
-            reply.motor_id & 0xFF,
-            p >> 8,
-            p & 0xFF,
-            v >> 4,
-            ((v & 0xF) << 4) | (t >> 8),
-            t & 0xFF,
-            temp,
-            reply.error_code & 0xFF,
-        ]
+    return pack_reply_fields(
+        reply.motor_id,
+        reply.position_rad,
+        reply.velocity_rad_s,
+        reply.torque_nm,
+        reply.temperature_c,
+        reply.error_code,
+        r,
     )
 
 
-def unpack_reply(data: bytes, r: MotorRanges) -> Reply:
+def pack_reply_fields(
+    motor_id: int,
+    position_rad: float,
+    velocity_rad_s: float,
+    torque_nm: float,
+    temperature_c: int,
+    error_code: int,
+    r: MotorRanges,
+) -> bytes:
+    """`pack_reply` without building the `Reply` (what a simulated motor sends every tick)."""
+    p = _uint(position_rad, r.p_min, r.p_max, 0xFFFF)
+    v = _uint(velocity_rad_s, r.v_min, r.v_max, 0xFFF)
+    t = _uint(torque_nm, r.t_min, r.t_max, 0xFFF)
+    temp = min(255, max(0, int(temperature_c) + r.temperature_offset_c))
+    n = ((motor_id & 0xFF) << 56) | (p << 40) | (v << 28) | (t << 16) | (temp << 8) | (error_code & 0xFF)
+    return n.to_bytes(8, "big")
+
+
+def unpack_reply(data: bytes | bytearray, r: MotorRanges) -> Reply:
     if len(data) != 8:
         raise ValueError(f"MIT reply must be 8 bytes, got {len(data)}")
-    p = (data[1] << 8) | data[2]
-    v = (data[3] << 4) | (data[4] >> 4)
-    t = ((data[4] & 0xF) << 8) | data[5]
-    return Reply(
-        motor_id=data[0],
-        position_rad=uint_to_float(p, r.p_min, r.p_max, 16),
-        velocity_rad_s=uint_to_float(v, r.v_min, r.v_max, 12),
-        torque_nm=uint_to_float(t, r.t_min, r.t_max, 12),
-        temperature_c=data[6] - r.temperature_offset_c,
-        error_code=data[7],
+    n = int.from_bytes(data, "big")
+    return Reply(  # positional: a third cheaper than keywords, and this runs twice a tick
+        n >> 56,
+        ((n >> 40) & 0xFFFF) * (r.p_max - r.p_min) / 0xFFFF + r.p_min,
+        ((n >> 28) & 0xFFF) * (r.v_max - r.v_min) / 0xFFF + r.v_min,
+        ((n >> 16) & 0xFFF) * (r.t_max - r.t_min) / 0xFFF + r.t_min,
+        ((n >> 8) & 0xFF) - r.temperature_offset_c,
+        n & 0xFF,
     )
+
+
+class TorqueCommands:
+    """Pure feed-forward commands (position, velocity, kp, kd all zero) for one motor's ranges:
+    `pack_command(Command(torque_nm=τ), r)` and the torque that frame decodes to, byte for byte,
+    with the four constant fields encoded once."""
+
+    def __init__(self, r: MotorRanges):
+        zero = pack_command(Command(), r)
+        self._fixed = int.from_bytes(zero, "big") & ~0xFFF  # p, v, kp, kd of the all-zero command
+        self.t_min, self.t_max = r.t_min, r.t_max
+
+    def pack(self, torque_nm: float) -> tuple[bytes, float]:
+        """(frame, the torque it carries as the firmware decodes it)."""
+        lo, hi = self.t_min, self.t_max
+        t = _uint(torque_nm, lo, hi, 0xFFF)
+        return (self._fixed | t).to_bytes(8, "big"), t * (hi - lo) / 0xFFF + lo

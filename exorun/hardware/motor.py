@@ -20,11 +20,9 @@ from exorun.hardware.mit_codec import (
     ERROR_CODES,
     EXIT_MOTOR_MODE,
     SET_ZERO,
-    Command,
     MotorRanges,
     Reply,
-    pack_command,
-    unpack_command,
+    TorqueCommands,
     unpack_reply,
 )
 
@@ -110,6 +108,9 @@ class MotorPair:
         self.listeners = list(listeners)  # e.g. a python-can logger writing the session's CAN log
         self.last: dict[int, Reply] = {}
         self.clock = time.monotonic
+        self._torque = TorqueCommands(ranges)  # torque-only frames with the constant fields encoded once
+        self._step_nm = (ranges.t_max - ranges.t_min) / 4095
+        self._ids = frozenset(m.motor_id for m in self.motors)
 
     def _send(self, motor_id: int, data: bytes) -> None:
         msg = can.Message(
@@ -157,21 +158,18 @@ class MotorPair:
         """The frame and the torque it decodes to. The firmware's codec truncates toward the range
         minimum, and float rounding can overshoot too, so a command at the limit can decode a hair
         beyond it; then encode one step toward zero instead."""
-        data = pack_command(Command(torque_nm=torque_nm), self.ranges)
-        decoded = unpack_command(data, self.ranges).torque_nm
+        data, decoded = self._torque.pack(torque_nm)
         if abs(decoded) > self.torque_limit_nm:
-            step_nm = (self.ranges.t_max - self.ranges.t_min) / 4095
-            data = pack_command(Command(torque_nm=torque_nm - math.copysign(step_nm, decoded)), self.ranges)
-            decoded = unpack_command(data, self.ranges).torque_nm
+            data, decoded = self._torque.pack(torque_nm - math.copysign(self._step_nm, decoded))
         return data, decoded
 
     def collect(self, timeout_s: float | None = None) -> dict[int, Reply]:
         """One reply per motor, or MotorTimeout; fault codes raise MotorFault."""
         timeout = self.reply_timeout_s if timeout_s is None else timeout_s
-        wanted = {m.motor_id for m in self.motors}
-        got: dict[int, Reply] = {}
+        wanted = self._ids
+        got: dict[int, Reply] = {}  # only ever wanted ids: complete when as long as `wanted`
         deadline = time.monotonic() + timeout
-        while wanted - got.keys():
+        while len(got) < len(wanted):
             remaining = deadline - time.monotonic()
             msg = self.bus.recv(timeout=max(0.0, remaining))
             if msg is None:
@@ -182,9 +180,10 @@ class MotorPair:
                 msg.channel, msg.timestamp = 0, self.clock()  # loggers want an int channel, our clock
                 for listener in self.listeners:
                     listener.on_message_received(msg)
-            if len(msg.data) != 8 or msg.data[0] not in wanted:
+            data = msg.data
+            if len(data) != 8 or data[0] not in wanted:
                 continue  # another node's traffic
-            reply = unpack_reply(bytes(msg.data), self.ranges)
+            reply = unpack_reply(data, self.ranges)
             got[reply.motor_id] = reply
         for reply in got.values():
             if reply.error_code == 1 or reply.temperature_c > self.max_temperature_c:

@@ -21,6 +21,8 @@ class GaitImuReader:
         self._task: str | None = None
         self._gen: GaitGenerator | None = None
         self._chunk: GaitChunk | None = None
+        self._rows: tuple[list, list, list] = ([], [], [])  # the chunk, per sample (below)
+        self._hips: list[tuple[float, float, float, float]] = []
         self._i = 0
         self._visit = 0
         self._last = (0.0, 0.0, 0.0, 0.0)  # hip angle, velocity (right, left) at the last sample
@@ -43,23 +45,35 @@ class GaitImuReader:
             )
             self._chunk, self._i = None, 0
         if self._chunk is None or self._i >= self.CHUNK:
-            self._chunk, self._i = self._gen.chunk(self.CHUNK), 0
+            c = self._chunk = self._gen.chunk(self.CHUNK)
+            self._i = 0
+            # Split once per chunk, not once per tick: the rows (views, as indexing gives) and the
+            # hip angles and velocities as Python floats (the same doubles, cheaper arithmetic).
+            self._rows = (list(c.inputs["right"]), list(c.inputs["left"]), list(c.pelvis_acc))
+            self._hips = list(
+                zip(
+                    c.hip_angle["right"].tolist(),
+                    c.hip_angle["left"].tolist(),
+                    c.hip_velocity["right"].tolist(),
+                    c.hip_velocity["left"].tolist(),
+                    strict=True,
+                )
+            )
 
     def read(self, now_s: float) -> tuple[np.ndarray, np.ndarray, float | None, np.ndarray]:
         self._ensure()
-        c, i = self._chunk, self._i
-        assert c is not None
+        i = self._i
         self._i += 1
-        self._last = (
-            c.hip_angle["right"][i],
-            c.hip_angle["left"][i],
-            c.hip_velocity["right"][i],
-            c.hip_velocity["left"][i],
-        )
+        self._last = self._hips[i]
         if self.silent:
             return np.zeros(14), np.zeros(14), None, np.zeros(3)
-        return c.inputs["right"][i], c.inputs["left"][i], now_s, c.pelvis_acc[i]
+        right, left, pelvis = self._rows
+        return right[i], left[i], now_s, pelvis[i]
 
     def hip(self) -> tuple[np.ndarray, np.ndarray]:
         ar, al, vr, vl = self._last
         return np.array([ar, al]), np.array([vr, vl])
+
+    def hip_sample(self) -> tuple[float, float, float, float]:
+        """The last sample's hip (angle right, angle left, velocity right, velocity left), as floats."""
+        return self._last

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import can
 
-from exorun.hardware.mit_codec import SPECIAL_FRAMES, Command, MotorRanges, Reply, pack_reply, unpack_command
+from exorun.hardware.mit_codec import SPECIAL_FRAMES, Command, MotorRanges, pack_reply_fields, unpack_command
 
 
 @dataclass
@@ -67,8 +67,9 @@ class SimulatedAK80:
         self.frames_seen += 1
         self.last_frame_s = now_s
         self.timed_out = False
-        data = bytes(msg.data)
-        special = SPECIAL_FRAMES.get(data)
+        data = msg.data
+        # Special frames start 0xFF; a torque command's first byte is the position's high byte.
+        special = SPECIAL_FRAMES.get(bytes(data)) if data[0] == 0xFF else None
         if special == "enter":
             self.enabled = True
         elif special == "exit":
@@ -85,17 +86,16 @@ class SimulatedAK80:
         if self.drop_replies > 0:
             self.drop_replies -= 1
             return
-        reply = Reply(
+        data = pack_reply_fields(
             self.motor_id,
             self.position_rad,
             self.velocity_rad_s,
             self.torque_nm,
             round(self.temperature_c),
             self.error_code,
+            self.ranges,
         )
-        self.bus.send(
-            can.Message(arbitration_id=0, data=pack_reply(reply, self.ranges), is_extended_id=False, timestamp=now_s)
-        )
+        self.bus.send(can.Message(arbitration_id=0, data=data, is_extended_id=False, timestamp=now_s))
 
     def step(self, dt_s: float, now_s: float, hip_angle_rad: float = 0.0, hip_velocity_rad_s: float = 0.0) -> None:
         """Advance the rotor, the firmware's CAN watchdog and the thermal model by dt."""
@@ -132,14 +132,15 @@ class SimulatedAK80:
 
 class MotorBank:
     """Several simulated motors behind one bus connection (as on one CAN bus): each frame is
-    dispatched by CAN id, so the virtual bus copies every frame once, not once per motor."""
+    dispatched by CAN id, so a virtual bus copies every frame once, not once per motor."""
 
     def __init__(self, bus: can.BusABC, motors: list[SimulatedAK80]):
         self.bus = bus
         self.by_id = {m.motor_id: m for m in motors}
 
     def poll(self, now_s: float) -> None:
-        while (msg := self.bus.recv(timeout=0.0)) is not None:
-            motor = self.by_id.get(msg.arbitration_id)
+        recv, by_id = self.bus.recv, self.by_id
+        while (msg := recv(timeout=0.0)) is not None:
+            motor = by_id.get(msg.arbitration_id)
             if motor is not None:
                 motor.handle(msg, now_s)

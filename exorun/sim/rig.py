@@ -1,10 +1,10 @@
 """`hardware=mock`: the real device (`exorun.device.exo.ExoDevice`) on a simulated rig.
 
-The rig is everything the device talks to: the motors' side of a private python-can virtual
-bus, two simulated AK80-9 behind one connection (`MotorBank`), and the simulated wearer's gait
-(`GaitImuReader`), whose hip the motors move with. The device calls `MockRig.step` between
-sending its commands and collecting the replies (its `before_collect` hook), in accelerated
-simulated time.
+The rig is everything the device talks to: the motors' side of a private CAN bus (a loopback
+pair, or python-can's virtual bus), two simulated AK80-9 behind one connection (`MotorBank`),
+and the simulated wearer's gait (`GaitImuReader`), whose hip the motors move with. The device
+calls `MockRig.step` between sending its commands and collecting the replies (its
+`before_collect` hook), in accelerated simulated time.
 
 `MockExo` is the session's device: the real one by delegation, plus the simulated wearer's
 gait walked so far, which decides where the gait stream stands, so a resumed session replays it.
@@ -15,12 +15,13 @@ from __future__ import annotations
 import uuid
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
-from typing import Any
+from typing import Any, Literal
 
 import can
 
 from exorun.device.exo import ExoDevice, ahead_of_clock, malformed_checkpoint
 from exorun.errors import DeviceFault
+from exorun.hardware.loopback import LoopbackBus
 from exorun.hardware.mit_codec import MotorRanges
 from exorun.hardware.motor import MotorSpec
 from exorun.interpret.schema import TASKS
@@ -36,7 +37,14 @@ def virtual_channel(prefix: str = "exorun") -> str:
 
 
 class MockRig:
-    """The simulated motors and wearer on the far side of the device's virtual CAN bus."""
+    """The simulated motors and wearer on the far side of the device's CAN bus.
+
+    `interface="loopback"`: the rig makes both ends of a `LoopbackBus` pair on `channel` and
+    keeps the motors' end; the device talks on `device_bus`, and no frame is copied on the way
+    (the device and the rig run in one thread of one process, which the loopback requires).
+    `interface="virtual"`: python-can's virtual bus on `channel`, as before (every frame deep-
+    copied per receiver); `device_bus` then opens the device's end on first use, or the device
+    opens its own on the same channel."""
 
     def __init__(
         self,
@@ -46,13 +54,33 @@ class MockRig:
         rate_hz: float,
         mass_kg: float,
         channel: str,
+        interface: Literal["virtual", "loopback"] = "virtual",
     ):
         self.specs = list(specs)
         self.rate_hz = rate_hz
-        self.bus = can.Bus(interface="virtual", channel=channel)  # the motors' side of the wire
+        self.channel = channel
+        self.interface = interface
+        self._device_bus: can.BusABC | None = None
+        if interface == "loopback":
+            self.bus, self._device_bus = LoopbackBus.pair(channel)  # the motors' end, the device's
+        elif interface == "virtual":
+            self.bus = can.Bus(interface="virtual", channel=channel)  # the motors' side of the wire
+        else:
+            raise ValueError(f"the mock rig talks on a 'loopback' or 'virtual' bus, not {interface!r}")
         self.motors = [SimulatedAK80(self.bus, spec.motor_id, ranges) for spec in self.specs]
         self.bank = MotorBank(self.bus, self.motors)
         self.imu = GaitImuReader(world, rate_hz, mass_kg)
+        self._dt = 1.0 / rate_hz
+        # Per motor: its sign and whether it follows the right hip (resolved once, not per tick).
+        self._drive = [(m, spec.sign, spec.side == "right") for m, spec in zip(self.motors, self.specs, strict=True)]
+
+    @property
+    def device_bus(self) -> can.BusABC:
+        """The device's end of the wire (the device shuts it down; `close` does too). On the
+        virtual bus it is opened here on first use: an end nobody reads would queue every frame."""
+        if self._device_bus is None:
+            self._device_bus = can.Bus(interface="virtual", channel=self.channel)
+        return self._device_bus
 
     @property
     def world(self) -> SimWorld:
@@ -61,15 +89,19 @@ class MockRig:
     def step(self, now_s: float) -> None:
         """Simulated physics between a command and its reply: the motors read the bus, answer,
         and move with the wearer's hip."""
-        angle, velocity = self.imu.hip()
-        dt = 1.0 / self.rate_hz
+        angle_r, angle_l, velocity_r, velocity_l = self.imu.hip_sample()
+        dt = self._dt
         self.bank.poll(now_s)
-        for m, spec in zip(self.motors, self.specs, strict=True):
-            i = 0 if spec.side == "right" else 1
-            m.step(dt, now_s, spec.sign * angle[i], spec.sign * velocity[i])
+        for m, sign, right in self._drive:
+            if right:
+                m.step(dt, now_s, sign * angle_r, sign * velocity_r)
+            else:
+                m.step(dt, now_s, sign * angle_l, sign * velocity_l)
 
     def close(self) -> None:
         self.bus.shutdown()
+        if self._device_bus is not None:  # shutting an end down twice is harmless
+            self._device_bus.shutdown()
 
 
 class MockExo:
@@ -112,6 +144,14 @@ class MockExo:
 
     def state(self) -> dict[str, Any]:
         return {**self.device.state(), "kind": "mock"}
+
+    def sync_scene(self, scene: tuple[str, str]) -> None:
+        """Mirror the session's simulated world (task, environment) in the loop process's copy,
+        whose gait the wearer walks: the session's world changes task as the study goes on."""
+        task, environment = scene
+        world = self.rig.world
+        if (world.scene.task, world.scene.environment) != (task, environment):
+            world.enter(task, environment)
 
     def stats(self) -> dict[str, Any]:
         return self.device.stats()
