@@ -15,6 +15,7 @@ bench:
 	python3 bench/bench_vlm.py
 	python3 bench/bench_hardware.py
 	python3 bench/bench_speech.py
+	python3 bench/bench_loop.py
 
 lint:
 	python3 -m ruff check . && python3 -m ruff format --check exorun

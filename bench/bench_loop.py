@@ -33,7 +33,7 @@ from hydra import compose, initialize_config_dir
 from loads import both, study_load, whisper_load
 
 import exorun.app.cli  # noqa: F401  (resolvers)
-from exorun.app.config import SOURCE_CONF
+from exorun.app.config import shipped_conf
 from exorun.app.devices import build_device
 from exorun.app.factory import build_world
 from exorun.device.channel import COL
@@ -53,7 +53,7 @@ def _cfg(rate_hz: float, rt: bool, in_process: bool):
         f"hardware.loop.priority={80 if rt else 0}",
         f"hardware.loop.process={not in_process}",
     ]
-    with initialize_config_dir(config_dir=str(SOURCE_CONF), version_base="1.3"):
+    with initialize_config_dir(config_dir=str(shipped_conf()), version_base="1.3"):
         return compose("config", overrides=overrides)
 
 

@@ -448,3 +448,20 @@ def test_the_mock_is_the_real_device_on_a_simulated_rig(mock_device):
     with mock:
         mock.walk(0.5, "rig")
     assert mock.walked == [("level_ground_walking", 100)]
+
+
+def test_a_failing_can_log_never_keeps_a_motor_from_its_command_or_disable(mock_device):
+    """A log that raises on every frame (a pulled disk): the loop faults to zero torque and both
+    motors still get their disable, and the bus is shut down."""
+
+    class BrokenLog(can.Listener):
+        def on_message_received(self, msg):
+            raise OSError(5, "Input/output error")
+
+    mock, _ = mock_device()
+    with pytest.raises(DeviceFault, match="CAN log"), mock:
+        mock.apply(Params(30.0, 0.0))
+        mock.walk(1.0, "warm")
+        mock.device.motors.listeners.append(BrokenLog())
+        mock.walk(1.0, "log breaks")
+    assert all(not m.enabled and m.command.torque_nm == 0.0 for m in mock.rig.motors)

@@ -98,19 +98,19 @@ import sys, time
 from pathlib import Path
 from hydra import compose, initialize_config_dir
 import exorun.app.cli  # noqa: F401  (resolvers)
-from exorun.app.config import SOURCE_CONF
+from exorun.app.config import shipped_conf
 from exorun.app.devices import build_device
 from exorun.app.factory import build_world
 from exorun.types import Params
 
-with initialize_config_dir(config_dir=str(SOURCE_CONF), version_base="1.3"):
+with initialize_config_dir(config_dir=str(shipped_conf()), version_base="1.3"):
     cfg = compose("config", overrides=sys.argv[2:])
 device = build_device(cfg, build_world(cfg), Path(sys.argv[1]))
 with device:
     device.apply(Params(30.0, 0.0))
     device.walk(0.5, "warm")
-    print(device.info["pid"], flush=True)
-    device.walk(60.0, "killed meanwhile")
+    print(device.info["pid"], "torch" in sys.modules, flush=True)
+    device.walk(60.0 if cfg.hardware.realtime else 6000.0, "killed meanwhile")  # accelerated: minutes of CPU
 """
 
 
@@ -127,7 +127,9 @@ def test_a_killed_session_leaves_zero_torque_and_disabled_motors(tmp_path, realt
         stderr=subprocess.PIPE,
         text=True,
     )
-    loop_pid = int(proc.stdout.readline())
+    pid, torch_loaded = proc.stdout.readline().split()
+    loop_pid = int(pid)
+    assert torch_loaded == "False"  # the session process never imports torch (2 s); the loop reads weights without it
     time.sleep(0.3)
     killed_at = time.monotonic()
     proc.kill()
@@ -222,3 +224,17 @@ def test_sim_sessions_start_no_loop_process(make_cfg, run_session, monkeypatch):
     monkeypatch.setattr(loop_process.LoopProcess, "start", refuse)
     result, _ = run_session(make_cfg("hardware=sim", "track.laps=1"))
     assert result.summary["device"] == {}
+
+
+def test_sigterm_to_the_loop_fades_and_disables_before_it_exits(make_cfg, tmp_path):
+    device, _ = _loop_device(make_cfg, tmp_path, "hardware.can.log=can.log")
+    with device:
+        device.apply(Params(30.0, 0.0))
+        device.walk(0.4, "warm")
+        os.kill(device.info["pid"], signal.SIGTERM)
+        with pytest.raises(DeviceFault, match="SIGTERM"):
+            device.walk(1.0, "after")
+    frames = _commands(tmp_path / "can.log")
+    assert [f[2] for f in frames[-2:]] == [None, None]  # both motors disabled, last
+    fade = [abs(tau) for _, motor, tau in frames[-22:-2] if motor == MOTOR_IDS[0]]  # the last 10 (50 ms at 200 Hz)
+    assert fade[-1] <= 0.02 and fade == sorted(fade, reverse=True)  # faded down to zero, not cut

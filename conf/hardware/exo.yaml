@@ -36,7 +36,7 @@ loop:                     # the control loop runs in its own process, the sole o
   cpu: null               # pin the loop process to this CPU (null: any)
   lock_memory: true       # mlockall: no page faults in the tick path
   gc_freeze: true         # collect once, freeze and disable the garbage collector in the loop
-  session_timeout_s: 0.5  # the loop fades to zero and disables the motors when the session is silent this long
+  session_timeout_s: 2.0  # real time: the loop fades to zero and disables the motors when the session is silent this long
   loop_timeout_s: 0.5     # the session stops when the loop has published nothing for this long
   warn_missed_rate: 0.001 # live warning when more than this share of deadlines is missed (real time)
 controller:

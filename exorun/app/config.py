@@ -366,8 +366,9 @@ def _validate_loop(cfg: DictConfig) -> None:
     _bool(cfg, "hardware.loop.lock_memory")
     _bool(cfg, "hardware.loop.gc_freeze")
     # At least a few heartbeats (10 ms apart) and a few ticks; at most what a wearer should
-    # walk with assistance nobody is watching.
-    _num(cfg, "hardware.loop.session_timeout_s", 0.05, 2.0)
+    # walk with assistance nobody is watching. A session's own Python work can hold the GIL (and
+    # so its heartbeat thread) for ~0.5 s (an import, a large collection): hence the 2 s default.
+    _num(cfg, "hardware.loop.session_timeout_s", 0.05, 5.0)
     _num(cfg, "hardware.loop.loop_timeout_s", 0.05, 2.0)
     _probability(cfg, "hardware.loop.warn_missed_rate")
 

@@ -17,7 +17,7 @@ import numpy as np
 from exorun.control.assistance import DelayLine, ParamRamp, assist_torque
 from exorun.control.tcn import MIRROR_SIGNS, LowPass, StreamingTCN
 from exorun.errors import DeviceFault
-from exorun.hardware.motor import CommandOutOfEnvelope, MotorPair, MotorTimeout
+from exorun.hardware.motor import CanLogFailed, CommandOutOfEnvelope, MotorPair, MotorTimeout
 from exorun.safety import DELAY_MAX_S, SafetyConfig
 
 
@@ -177,7 +177,7 @@ class ControlLoop:
     def _command(self, torque: np.ndarray, now_s: float) -> None:
         try:
             sent = self.motors.send_torques({"right": float(torque[0]), "left": float(torque[1])})
-        except (CommandOutOfEnvelope, ValueError) as exc:  # nothing was sent: fault, command zero
+        except (CommandOutOfEnvelope, CanLogFailed, ValueError) as exc:  # fault, command zero at once
             self.fault(str(exc), now_s)
             torque = np.zeros(2)
             sent = self.motors.send_torques({"right": 0.0, "left": 0.0})
@@ -224,6 +224,7 @@ class ControlLoop:
         self.stats.realtime = True
         period = self.period_s
         release = first = self.clock()
+        earlier_s = self.stats.elapsed_s  # earlier paced runs of this loop
         while release < until_s:
             now = self.clock()
             if now < release and self.sleep is not None:
@@ -239,7 +240,7 @@ class ControlLoop:
                 behind = math.ceil((done - release) / period)
                 self.stats.skipped += behind
                 release += behind * period
-            self.stats.elapsed_s = done - first
+            self.stats.elapsed_s = earlier_s + done - first
             if self.after_tick is not None and self.after_tick(now) is False:
                 break
         return release

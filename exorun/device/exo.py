@@ -87,6 +87,8 @@ class ExoDevice:
         self.enabled = True
         if self.realtime:
             self.now_s = self.loop.clock()
+            # The watchdogs measure silence from the last sample and reply: both are "now", not 0.
+            self.loop.last_imu_s = self.loop.last_reply_s = self.now_s
         return self
 
     def __exit__(self, *exc: object) -> None:
@@ -99,10 +101,12 @@ class ExoDevice:
                 self._before_collect()
             finally:
                 self.enabled = False
-                if self.can_log is not None:
-                    self.can_log.stop()
-                for bus in [self.motors.bus, *self.buses]:
-                    bus.shutdown()
+                try:
+                    if self.can_log is not None:
+                        self.can_log.stop()
+                finally:  # a log that cannot be closed still leaves the buses shut down
+                    for bus in [self.motors.bus, *self.buses]:
+                        bus.shutdown()
 
     # -- what the session does ----------------------------------------------------------
     def apply(self, params: Params) -> Params:

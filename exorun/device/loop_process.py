@@ -45,6 +45,9 @@ from exorun.safety import clamp_params
 from exorun.types import ImuWindow, Params
 
 HEARTBEAT_PERIOD_S = 0.01
+# Accelerated time: a request that runs no ticks (a checkpoint restore replays the gait) may take
+# seconds; a loop silent for this long is stuck.
+STALL_S = 30.0
 _ERRORS: dict[str, type[Exception]] = {"ConfigError": ConfigError, "DeviceFault": DeviceFault, "ValueError": ValueError}
 
 
@@ -59,7 +62,7 @@ class LoopSpec:
     scale_max_pct: float
     delay_max_s: float
     rt: RealtimeRequest = field(default_factory=lambda: RealtimeRequest(0, None, False, False))
-    session_timeout_s: float = 0.5
+    session_timeout_s: float = 2.0
     loop_timeout_s: float = 0.5
     warn_missed_rate: float = 0.001
     startup_timeout_s: float = 120.0
@@ -74,25 +77,38 @@ class SessionLost(Exception):
 # ---------------------------------------------------------------------------------------------
 def serve(conn: Any, board_raw: Any, ring_raw: tuple[Any, Any], capacity: int, spec: LoopSpec) -> None:
     """The loop process's main: build, enable, tick, and always leave zero torque behind."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the session's: it stops us in order
+    # Out of the terminal's process group: Ctrl-C, Ctrl-backslash, Ctrl-Z and a hang-up are the session's
+    # to act on (it stops us in order); the loop learns of the session's death from its own checks.
+    os.setpgrp()
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    for sig in (signal.SIGTERM, signal.SIGHUP, signal.SIGQUIT):  # a kill we can catch fades and disables
+        signal.signal(sig, _terminate)
     parent_pid = os.getppid()
     try:
         device, exo = spec.build(*spec.args)
     except Exception as exc:  # refused before any torque: say what, in the session's terms
         _send(conn, ("error", _error_name(exc), str(exc)))
         return
-    mode = apply_realtime(spec.rt) if spec.realtime else None
-    if "torch" in sys.modules:  # a 2-thread pool took 100–500 ms per call under load
-        sys.modules["torch"].set_num_threads(1)
+    try:
+        mode = apply_realtime(spec.rt) if spec.realtime else None
+        if "torch" in sys.modules:  # a 2-thread pool took 100–500 ms per call under load
+            sys.modules["torch"].set_num_threads(1)
+        server = _Server(
+            conn, SetpointBoard(board_raw), TelemetryRing(capacity, ring_raw), device, exo, spec, parent_pid
+        )
+    except BaseException as exc:
+        device.__exit__(None, None, None)  # never enabled: this sends disable and closes the bus and log
+        _send(conn, ("error", _error_name(exc), str(exc)))
+        return
     _send(conn, ("built", {}))
-    if not _await_enter(conn, parent_pid):  # the session went away before enabling: nothing to stop
+    if not _await_enter(conn, parent_pid):  # the session went away before enabling
+        device.__exit__(None, None, None)
         return
     try:
         device.__enter__()
     except Exception as exc:  # it has faded, disabled and closed its own
         _send(conn, ("error", _error_name(exc), str(exc)))
         return
-    server = _Server(conn, SetpointBoard(board_raw), TelemetryRing(capacity, ring_raw), device, exo, spec, parent_pid)
     reason = "stopped by the session"
     try:
         info = {"pid": os.getpid(), "realtime": mode.to_dict() if mode else None}
@@ -109,9 +125,17 @@ def serve(conn: Any, board_raw: Any, ring_raw: tuple[Any, Any], capacity: int, s
             _send(conn, ("stopped", {"reason": reason, "stats": exo.stats(), "state": device.state()}))
 
 
+_TERMINATED: list[int] = []
+
+
+def _terminate(signum: int, frame: Any) -> None:
+    """SIGTERM: noted here, acted on between ticks (never mid-exchange on the bus)."""
+    _TERMINATED.append(signum)
+
+
 def _await_enter(conn: Any, parent_pid: int) -> bool:
     """Wait for the session to enter the device (True) or to stop or die first (False)."""
-    while os.getppid() == parent_pid:
+    while os.getppid() == parent_pid and not _TERMINATED:
         try:
             if conn.poll(0.05):
                 return conn.recv()[0] == "enter"
@@ -192,9 +216,14 @@ class _Server:
     def _session_lost(self) -> bool:
         if self.lost:
             return True
-        if os.getppid() != self.parent_pid:
+        if _TERMINATED:
+            self.lost = "the loop process was sent SIGTERM; torque faded to zero and the motors disabled"
+        elif os.getppid() != self.parent_pid:
             self.lost = "the session process died; torque faded to zero and the motors disabled"
-        elif time.monotonic() - self.board.last_beat_s > self.spec.session_timeout_s:
+        elif self.spec.realtime and time.monotonic() - self.board.last_beat_s > self.spec.session_timeout_s:
+            # Real time only: there the wearer walks with assistance between the session's calls.
+            # In accelerated time nothing ticks between requests, and a session busy holding the
+            # GIL (an import, a collection) is not a dead one; its death still shows in getppid.
             self.lost = (
                 f"the session's heartbeat stopped for more than {self.spec.session_timeout_s} s; "
                 "torque faded to zero and the motors disabled"
@@ -308,6 +337,7 @@ class LoopProcess:
         self._fault_rows = False
         self._unread: list[np.ndarray] = []
         self._window: list[np.ndarray] = []
+        self._scene_sent: Any = None
 
     # -- lifecycle ------------------------------------------------------------------------------
     def start(self) -> LoopProcess:
@@ -393,11 +423,13 @@ class LoopProcess:
         if not self.spec.realtime:
             self._call("walk", duration_s, label, self._scene())
             return
+        self._mirror_scene()
         self._wait(duration_s)
 
     def read_pelvis_imu(self, duration_s: float, label: str) -> ImuWindow:
         if not self.spec.realtime:
             return self._call("read_pelvis_imu", duration_s, label, self._scene())
+        self._mirror_scene()
         self._drain()
         rows = self._wait(duration_s, keep=True)
         samples = rows[rows[:, COL["imu_fresh"]] == 1.0][:, COL["pelvis_acc_x"] : COL["pelvis_acc_z"] + 1]
@@ -475,6 +507,13 @@ class LoopProcess:
     def _scene(self) -> Any:
         return self.scene() if self.scene is not None else None
 
+    def _mirror_scene(self) -> None:
+        """Real time: tell the rig when the simulated world's task changed (no-op on the device)."""
+        scene = self._scene()
+        if scene is not None and scene != self._scene_sent:
+            self._call("scene", scene)
+            self._scene_sent = scene
+
     def _alive(self) -> bool:
         return self.proc is not None and self.proc.is_alive() and self.conn is not None
 
@@ -519,8 +558,10 @@ class LoopProcess:
         code = self.proc.exitcode if self.proc is not None else None
         if code is not None and code < 0:
             how = f"was killed by signal {-code} ({signal.Signals(-code).name})"
+        elif code is None:
+            how = "stopped"
         else:
-            how = f"exited ({code})"
+            how = f"exited (status {code})"
         reason = (self.final or {}).get("reason")
         return DeviceFault(
             f"the control-loop process (pid {self.info.get('pid')}) {how}"
@@ -551,8 +592,12 @@ class LoopProcess:
         raise _ERRORS.get(name, DeviceFault)(text)
 
     def _await(self, what: str, timeout_s: float | None, doing: str) -> Any:
-        """The loop's next message of this kind, watching that it is alive meanwhile."""
-        deadline = math.inf if timeout_s is None else time.monotonic() + timeout_s
+        """The loop's next message of this kind, watching that it is alive meanwhile. A reply has
+        no deadline of its own (an accelerated walk takes what it takes), but a loop that neither
+        answers nor ticks for `loop_timeout_s` (real time) or `STALL_S` (accelerated) is stuck."""
+        start = time.monotonic()
+        deadline = math.inf if timeout_s is None else start + timeout_s
+        stall_s = self.spec.loop_timeout_s if self.spec.realtime else STALL_S
         while True:
             try:
                 ready = self.conn.poll(0.05)
@@ -576,8 +621,14 @@ class LoopProcess:
                 continue
             if not self.proc.is_alive() and not (ready or self.conn.poll(0)):
                 raise self._loop_gone()
-            if time.monotonic() > deadline:
+            now = time.monotonic()
+            if now > deadline:
                 raise DeviceFault(f"the control-loop process did not answer within {timeout_s} s while {doing}")
+            if what == "reply" and now - start > stall_s and self.ring.last_row_age_s > stall_s:
+                raise DeviceFault(
+                    f"the control-loop process (pid {self.proc.pid}) neither answered nor ticked for {stall_s} s "
+                    f"while {doing}; stopping the session"
+                )
 
 
 @contextmanager

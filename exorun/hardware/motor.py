@@ -72,6 +72,10 @@ class OverTemperature(MotorFault):
     pass
 
 
+class CanLogFailed(DeviceFault):
+    """The session's CAN log failed; the frames of the exchange were sent all the same."""
+
+
 class MotorTimeout(DeviceFault):
     def __init__(self, motor_ids: Sequence[int], timeout_s: float):
         self.motor_ids = tuple(motor_ids)
@@ -112,17 +116,30 @@ class MotorPair:
         self._step_nm = (ranges.t_max - ranges.t_min) / 4095
         self._ids = frozenset(m.motor_id for m in self.motors)
 
-    def _send(self, motor_id: int, data: bytes) -> None:
+    def _send(self, motor_id: int, data: bytes) -> can.Message:
         msg = can.Message(
             arbitration_id=motor_id, data=data, is_extended_id=False, timestamp=self.clock(), channel=0, is_rx=False
         )
         self.bus.send(msg)
-        for listener in self.listeners:
-            listener.on_message_received(msg)
+        return msg
+
+    def _log(self, *msgs: can.Message) -> None:
+        """Hand frames to the listeners, after every frame of the exchange is on the bus: a log that
+        fails (a full or pulled disk) must never keep a motor from its command or its disable. A
+        failing listener is dropped and reported (CanLogFailed) once the others have the frames."""
+        failed = []
+        for listener in list(self.listeners):
+            try:
+                for msg in msgs:
+                    listener.on_message_received(msg)
+            except Exception as exc:
+                self.listeners.remove(listener)
+                failed.append(f"{type(exc).__name__}: {exc}")
+        if failed:
+            raise CanLogFailed(f"the CAN log stopped accepting frames ({'; '.join(failed)}); torque zeroed")
 
     def send_special(self, frame: bytes) -> None:
-        for m in self.motors:
-            self._send(m.motor_id, frame)
+        self._log(*[self._send(m.motor_id, frame) for m in self.motors])
 
     def enable(self) -> None:
         self.send_special(ENTER_MOTOR_MODE)
@@ -149,9 +166,12 @@ class MotorPair:
                 )
             frames.append((m, *self._pack_within_limit(m.sign * tau)))
         sent: dict[str, float] = {}
+        msgs = []
         for m, data, decoded_nm in frames:
-            self._send(m.motor_id, data)
+            msgs.append(self._send(m.motor_id, data))
             sent[m.side] = m.sign * decoded_nm
+        if self.listeners:
+            self._log(*msgs)
         return sent
 
     def _pack_within_limit(self, torque_nm: float) -> tuple[bytes, float]:
@@ -168,6 +188,7 @@ class MotorPair:
         timeout = self.reply_timeout_s if timeout_s is None else timeout_s
         wanted = self._ids
         got: dict[int, Reply] = {}  # only ever wanted ids: complete when as long as `wanted`
+        received: list[can.Message] = []  # for the listeners, once the exchange is over
         deadline = time.monotonic() + timeout
         while len(got) < len(wanted):
             remaining = deadline - time.monotonic()
@@ -178,13 +199,14 @@ class MotorPair:
                 continue
             if self.listeners:
                 msg.channel, msg.timestamp = 0, self.clock()  # loggers want an int channel, our clock
-                for listener in self.listeners:
-                    listener.on_message_received(msg)
+                received.append(msg)
             data = msg.data
             if len(data) != 8 or data[0] not in wanted:
                 continue  # another node's traffic
             reply = unpack_reply(data, self.ranges)
             got[reply.motor_id] = reply
+        if received:
+            self._log(*received)
         for reply in got.values():
             if reply.error_code == 1 or reply.temperature_c > self.max_temperature_c:
                 raise OverTemperature(reply.motor_id, 1, f"{reply.temperature_c} °C")
