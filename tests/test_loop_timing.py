@@ -131,3 +131,24 @@ def test_the_ring_is_shared_with_a_reader_built_from_its_memory():
     writer.slot()[:] = np.arange(len(COLUMNS))
     writer.publish()
     assert reader.drain()[0].tolist() == list(range(len(COLUMNS)))
+
+
+def test_the_session_prints_the_loop_in_one_line():
+    from exorun.app.cli import device_line
+
+    stats = {
+        "clock": "real",
+        "rate_hz": 200.0,
+        "ticks": 2000,
+        "missed_deadlines": 3,
+        "missed_rate": 0.0015,
+        "compute_median_us": 210.0,
+        "compute_p99_us": 400.0,
+        "latency_p99_us": 700.0,
+        "faults": ["t=1.000s IMU silent for 60 ms"],
+        "process": {"realtime": {"scheduler": "SCHED_FIFO", "priority": 80}},
+    }
+    line = device_line(stats)
+    assert "3 missed (0.150%)" in line and "latency p99 700 µs" in line and "SCHED_FIFO 80" in line
+    assert "IMU silent" in line
+    assert "compute exceeded a period" in device_line({**stats, "clock": "accelerated", "process": {}})

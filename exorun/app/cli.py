@@ -10,6 +10,7 @@ import shutil
 import sys
 import traceback
 from pathlib import Path
+from typing import Any
 
 import hydra
 from hydra.core.hydra_config import HydraConfig
@@ -400,10 +401,32 @@ def run_job(cfg: DictConfig) -> dict | None:
     who = "real participant" if cfg.participant.kind == "human" else "simulated participant"
     title = f"{summary['participant']} · {summary['framework']} · seed {summary['seed']} · {who}"
     console.print(lap_table(summary, title))
+    if summary.get("device"):
+        console.print(device_line(summary["device"]), soft_wrap=True)
     console.print(f"run directory: {run_dir}", soft_wrap=True)
     if tracking_line:
         console.print(tracking_line, soft_wrap=True)
     return summary
+
+
+def device_line(stats: dict[str, Any]) -> str:
+    """The control loop in one line, after the session (summary.json has it all)."""
+    clock = stats.get("clock", "accelerated")
+    missed = f"{stats['missed_deadlines']} missed ({stats['missed_rate']:.3%})"
+    if clock == "accelerated":
+        missed += " (ticks whose compute exceeded a period)"
+    text = (
+        f"control loop: {stats['ticks']} ticks at {stats['rate_hz']:.0f} Hz, {clock} clock, {missed}; "
+        f"tick compute median {stats['compute_median_us']:.0f} µs, p99 {stats['compute_p99_us']:.0f} µs"
+    )
+    if clock == "real":
+        text += f"; latency p99 {stats['latency_p99_us']:.0f} µs"
+    mode = (stats.get("process") or {}).get("realtime")
+    if mode:
+        text += f"; {mode['scheduler']}" + (f" {mode['priority']}" if mode["scheduler"] == "SCHED_FIFO" else "")
+    if stats.get("faults"):
+        text += f"; faults: {'; '.join(stats['faults'])}"
+    return text
 
 
 def _fail(multirun: bool, code: int, error: str = "") -> None:
