@@ -12,9 +12,11 @@ process; no names to leak in /dev/shm when a process is killed).
   session copies the rows it has not seen. The loop never waits for the reader: when the session
   falls a whole ring behind, the oldest rows are overwritten and counted as dropped.
 
-Single writer per field, aligned 8-byte stores: on x86-64 and ARM64 each store is atomic and the
-counter is written after the data it publishes (numpy writes in program order; both CPUs keep
-stores to the same page in order for a reader that rereads the counter).
+Single writer per field, aligned 8-byte stores, each atomic, and the counter written after the
+data it publishes. On x86-64 (total store order) a reader that sees the new counter sees the data
+too: tested there. ARM64 (the Jetson) may make stores visible out of order without barriers: a
+torn setpoint would still be within the envelope (the loop clamps it), but before relying on this
+channel there, pack the setpoint and its sequence into one int64 or add fences.
 """
 
 from __future__ import annotations
