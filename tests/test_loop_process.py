@@ -91,6 +91,8 @@ def test_setpoints_and_telemetry_round_trip(make_cfg, tmp_path):
     stats = device.stats()  # after exit: the loop's final statistics
     assert stats["clock"] == "real" and stats["ticks"] > 0 and stats["process"]["stopped"] == "stopped by the session"
     assert stats["process"]["realtime"]["scheduler"] in ("SCHED_FIFO", "SCHED_OTHER")
+    # Timing percentiles from the telemetry the session read (the loop sends only counters).
+    assert 0 < stats["compute_median_us"] <= stats["compute_p99_us"] and stats["latency_p99_us"] > 0
 
 
 SESSION_SCRIPT = """

@@ -63,11 +63,11 @@ class LoopStats:
         self.faults[:0] = faults  # the earlier process's faults came first
         self.includes_earlier_processes = True
 
-    def summary(self) -> dict[str, float | int | bool | str | list[str]]:
-        c = np.asarray(self.compute_s) if self.compute_s else np.zeros(1)
-        lat = np.asarray(self.latency_s) if self.latency_s else np.zeros(1)
+    def summary(self, percentiles: bool = True) -> dict[str, float | int | bool | str | list[str]]:
+        """The counters and, unless `percentiles` is False (they sort up to 100k samples: a few ms
+        a real-time loop does not spend between ticks), the timing percentiles."""
         achieved = self.ticks / self.elapsed_s if self.realtime and self.elapsed_s > 0 else None
-        return {
+        out = {
             "clock": "real" if self.realtime else "accelerated",
             "rate_hz": 1.0 / self.period_s,
             "achieved_rate_hz": achieved,
@@ -75,14 +75,25 @@ class LoopStats:
             "missed_deadlines": self.missed,
             "missed_rate": self.missed / max(1, self.ticks),
             "skipped_ticks": self.skipped,
-            "compute_median_us": float(np.median(c) * 1e6),
-            "compute_p99_us": float(np.percentile(c, 99) * 1e6),
-            "latency_p99_us": float(np.percentile(lat, 99) * 1e6),
-            "jitter_p99_us": float(np.percentile(np.abs(lat - np.median(lat)), 99) * 1e6),
             "max_abs_torque_nm": self.max_torque_nm,
             "faults": list(self.faults),
             "includes_earlier_processes": self.includes_earlier_processes,
         }
+        if percentiles:
+            out |= timing_percentiles(np.asarray(self.compute_s), np.asarray(self.latency_s))
+        return out
+
+
+def timing_percentiles(compute_s: np.ndarray, latency_s: np.ndarray) -> dict[str, float]:
+    """Tick compute (median, p99), latency (p99) and jitter (p99 of |latency − its median|), µs."""
+    c = compute_s if len(compute_s) else np.zeros(1)
+    lat = latency_s if len(latency_s) else np.zeros(1)
+    return {
+        "compute_median_us": float(np.median(c) * 1e6),
+        "compute_p99_us": float(np.percentile(c, 99) * 1e6),
+        "latency_p99_us": float(np.percentile(lat, 99) * 1e6),
+        "jitter_p99_us": float(np.percentile(np.abs(lat - np.median(lat)), 99) * 1e6),
+    }
 
 
 class AssistController:

@@ -38,6 +38,7 @@ from typing import Any
 
 import numpy as np
 
+from exorun.control.loop import timing_percentiles
 from exorun.device.channel import COL, SetpointBoard, TelemetryRing
 from exorun.device.realtime import RealtimeRequest, apply_realtime, rt_budget_warning
 from exorun.errors import ConfigError, DeviceFault
@@ -48,6 +49,7 @@ HEARTBEAT_PERIOD_S = 0.01
 # Accelerated time: a request that runs no ticks (a checkpoint restore replays the gait) may take
 # seconds; a loop silent for this long is stuck.
 STALL_S = 30.0
+TIMING_ROWS = 100_000  # the ticks the real-time timing percentiles cover (as LoopStats keeps)
 _ERRORS: dict[str, type[Exception]] = {"ConfigError": ConfigError, "DeviceFault": DeviceFault, "ValueError": ValueError}
 
 
@@ -275,6 +277,8 @@ class _Server:
         return self.device.state()
 
     def _op_stats(self) -> dict[str, Any]:
+        if self.spec.realtime:  # between ticks: the counters only; the session has the timings
+            return self.exo.loop.stats.summary(percentiles=False)
         return self.device.stats()
 
     def _op_checkpoint(self) -> dict[str, Any] | None:
@@ -338,6 +342,7 @@ class LoopProcess:
         self._unread: list[np.ndarray] = []
         self._window: list[np.ndarray] = []
         self._scene_sent: Any = None
+        self._timing: list[np.ndarray] = []  # (compute_s, latency_s) per tick read, real time
 
     # -- lifecycle ------------------------------------------------------------------------------
     def start(self) -> LoopProcess:
@@ -443,7 +448,12 @@ class LoopProcess:
         return {**(self.final or {}).get("state", {"enabled": False}), "kind": self.kind}
 
     def stats(self) -> dict[str, Any]:
+        """The loop's counters; in real time the timing percentiles come from the telemetry this
+        side has read (the last `TIMING_ROWS` ticks), so the loop never sorts between ticks."""
         stats = self._call("stats") if self._alive() else dict((self.final or {}).get("stats", {}))
+        if self.spec.realtime and self._timing:
+            timing = np.concatenate(self._timing)[-TIMING_ROWS:]
+            stats |= timing_percentiles(timing[:, 0], timing[:, 1])
         return {**stats, "process": self._process_info()}
 
     def checkpoint(self) -> dict[str, Any] | None:
@@ -467,6 +477,10 @@ class LoopProcess:
             self._watch_deadlines(rows)
             self._fault_rows = bool(rows[-1, COL["faulted"]])
             self._unread.append(rows)
+            if self.spec.realtime:
+                self._timing.append(rows[:, [COL["compute_s"], COL["latency_s"]]])
+                if sum(len(t) for t in self._timing) > 2 * TIMING_ROWS:
+                    self._timing[:] = [np.concatenate(self._timing)[-TIMING_ROWS:]]
             if sum(len(r) for r in self._unread) > 2 * self.ring.capacity:  # nobody is reading: keep the newest
                 self._unread[:] = [np.concatenate(self._unread)[-self.ring.capacity :]]
         return rows
