@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from exorun.device.channel import COL, COLUMNS, SetpointBoard, TelemetryRing
+from exorun.device.channel import COL, COLUMNS, SetpointBoard, TelemetryRing, pack_setpoint, unpack_setpoint
 
 PERIOD_S = 0.005
 
@@ -94,17 +94,22 @@ def test_accelerated_time_counts_compute_over_a_period(paced):
 
 
 def test_the_setpoint_board_never_hands_out_a_half_written_pair():
+    """One word per setpoint: exact at clamp_params' 1e-6 over the whole envelope, refused outside
+    what the word holds (NaN included), a new counter per write; the reader shares the memory."""
     board = SetpointBoard()
-    board.write(20.0, 0.1)
-    sp = board.read()
-    assert (sp.scale_pct, sp.delay_s) == (20.0, 0.1) and sp.seq == 2
-    board.a[0] += 1  # a writer caught between its two counter updates
-    board.a[1] = 30.0
-    assert board.read() is None
-    board.a[0] += 1
-    assert board.read().scale_pct == 30.0
+    reader = SetpointBoard(raw=board.raw)
+    assert reader.read().seq == 0  # nothing written yet
+    for scale, delay in ((20.0, 0.1), (30.0, 0.3), (0.0, 0.0), (12.345678, 0.123456)):
+        board.write(scale, delay)
+        sp = reader.read()
+        assert (sp.scale_pct, sp.delay_s) == (scale, delay)
+    assert sp.seq == 4
+    for bad in ((float("nan"), 0.1), (40.0, 0.1), (10.0, 0.6), (-1.0, 0.0)):
+        with pytest.raises(ValueError, match="outside what the board carries"):
+            pack_setpoint(*bad, seq=1)
+    assert unpack_setpoint(pack_setpoint(5.0, 0.05, seq=(1 << 20) + 3)).seq == 3  # the counter wraps
     board.beat()
-    assert board.last_beat_s > 0
+    assert reader.last_beat_s > 0
 
 
 def test_the_telemetry_ring_keeps_order_and_counts_what_it_overwrote():

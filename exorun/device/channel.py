@@ -4,23 +4,23 @@ per-tick telemetry the other, both without locks, so nothing the session does ca
 Both live in `multiprocessing` RawArrays (anonymous shared memory handed to the spawned loop
 process; no names to leak in /dev/shm when a process is killed).
 
-- `SetpointBoard`: the session writes (scale, delay) under a sequence counter (a seqlock: odd
-  while a write is in progress); the loop reads the pair only when the counter is even and
-  unchanged across the read, else keeps the setpoint it had. The session's heartbeat (its
-  monotonic clock, written by a thread every few ms) sits beside it.
+- `SetpointBoard`: the session writes (scale, delay, a write counter) as one 64-bit word, one
+  atomic store; the loop reads the word each tick and applies it when the counter changed. The
+  session's heartbeat (its monotonic clock, written by a thread every few ms) sits beside it.
 - `TelemetryRing`: the loop appends one row per tick to a ring and then bumps the row count; the
   session copies the rows it has not seen. The loop never waits for the reader: when the session
   falls a whole ring behind, the oldest rows are overwritten and counted as dropped.
 
-Single writer per field, aligned 8-byte stores, each atomic, and the counter written after the
-data it publishes. On x86-64 (total store order) a reader that sees the new counter sees the data
-too: tested there. ARM64 (the Jetson) may make stores visible out of order without barriers: a
-torn setpoint would still be within the envelope (the loop clamps it), but before relying on this
-channel there, pack the setpoint and its sequence into one int64 or add fences.
+The telemetry ring: a single writer, aligned 8-byte stores, the row count written after the row.
+On x86-64 (total store order) a reader that sees the new count sees the row too: tested there.
+ARM64 (the Jetson) may make stores visible out of order without barriers, so a telemetry row
+could be read before all of it has landed (telemetry only: the setpoint word cannot tear);
+fences (a tiny C helper) would close that before relying on the ring there.
 """
 
 from __future__ import annotations
 
+import math
 import multiprocessing as mp
 import time
 from dataclasses import dataclass
@@ -58,37 +58,56 @@ class Setpoint:
     seq: int
 
 
-class SetpointBoard:
-    """[seq, scale_pct, delay_s, session_beat_s] in shared memory."""
+# One setpoint is one 64-bit word: scale in µ% (25 bits, up to 33.5 %), delay in µs (19 bits, up
+# to 0.52 s), a 20-bit write counter. A single aligned 8-byte store is atomic on every 64-bit CPU,
+# so the loop can never read a scale from one write and a delay from another, whatever order the
+# CPU makes stores visible in. Both fit the envelope (≤ 30 %, ≤ 0.3 s) at clamp_params' 1e-6.
+_SCALE_BITS, _DELAY_BITS, _SEQ_BITS = 25, 19, 20
+_SCALE_MAX_U = (1 << _SCALE_BITS) - 1
+_DELAY_MAX_U = (1 << _DELAY_BITS) - 1
 
-    def __init__(self, raw: Any = None):
-        self.raw = raw if raw is not None else mp.get_context("spawn").RawArray("d", 4)
-        self.a = np.frombuffer(self.raw, dtype=np.float64)
+
+def pack_setpoint(scale_pct: float, delay_s: float, seq: int) -> int:
+    """The word for a clamped setpoint (ValueError outside what the word holds, NaN included)."""
+    if not (math.isfinite(scale_pct) and math.isfinite(delay_s)):
+        raise ValueError(f"setpoint ({scale_pct} %, {delay_s} s) is outside what the board carries")
+    scale_u, delay_u = round(scale_pct * 1e6), round(delay_s * 1e6)
+    if not (0 <= scale_u <= _SCALE_MAX_U and 0 <= delay_u <= _DELAY_MAX_U):
+        raise ValueError(f"setpoint ({scale_pct} %, {delay_s} s) is outside what the board carries")
+    return ((seq % (1 << _SEQ_BITS)) << (_SCALE_BITS + _DELAY_BITS)) | (scale_u << _DELAY_BITS) | delay_u
+
+
+def unpack_setpoint(word: int) -> Setpoint:
+    return Setpoint(
+        ((word >> _DELAY_BITS) & _SCALE_MAX_U) / 1e6, (word & _DELAY_MAX_U) / 1e6, word >> (_SCALE_BITS + _DELAY_BITS)
+    )
+
+
+class SetpointBoard:
+    """The setpoint word (`pack_setpoint`) and the session's heartbeat in shared memory."""
+
+    def __init__(self, raw: tuple[Any, Any] | None = None):
+        ctx = mp.get_context("spawn")
+        self.raw = raw if raw is not None else (ctx.RawArray("q", 1), ctx.RawArray("d", 1))
+        self.word = np.frombuffer(self.raw[0], dtype=np.int64)
+        self.beat_s = np.frombuffer(self.raw[1], dtype=np.float64)
+        self._seq = 0
 
     def write(self, scale_pct: float, delay_s: float) -> None:
-        """Session side (one writer)."""
-        seq = self.a[0]
-        self.a[0] = seq + 1  # odd: a write is in progress
-        self.a[1] = scale_pct
-        self.a[2] = delay_s
-        self.a[0] = seq + 2
+        """Session side (one writer): one store."""
+        self._seq += 1
+        self.word[0] = pack_setpoint(scale_pct, delay_s, self._seq)
 
-    def read(self) -> Setpoint | None:
-        """Loop side: the latest complete setpoint, or None while a write is in progress."""
-        seq = self.a[0]
-        if seq % 2:
-            return None
-        scale, delay = float(self.a[1]), float(self.a[2])
-        if self.a[0] != seq:
-            return None
-        return Setpoint(scale, delay, int(seq))
+    def read(self) -> Setpoint:
+        """Loop side: the latest setpoint (seq 0: none written yet)."""
+        return unpack_setpoint(int(self.word[0]))
 
     def beat(self) -> None:
-        self.a[3] = time.monotonic()
+        self.beat_s[0] = time.monotonic()
 
     @property
     def last_beat_s(self) -> float:
-        return float(self.a[3])
+        return float(self.beat_s[0])
 
 
 class TelemetryRing:

@@ -160,7 +160,7 @@ class _Server:
         self.conn, self.board, self.ring = conn, board, ring
         self.device, self.exo, self.spec = device, exo, spec
         self.parent_pid = parent_pid
-        self.seq = -1
+        self.seq = 0  # no setpoint yet: the device starts at zero assistance
         self.lost: str | None = None
         self.stop = False
         # (reply id, hip-frame sign, torque column, temperature column) per motor
@@ -189,7 +189,7 @@ class _Server:
         if self._session_lost():
             return False
         sp = self.board.read()
-        if sp is not None and sp.seq != self.seq:
+        if sp.seq != self.seq:
             self.seq = sp.seq
             if loop.faulted is None:  # a faulted loop keeps zero torque whatever is asked
                 self.exo.apply(Params(sp.scale_pct, sp.delay_s))  # clamped here again
