@@ -125,3 +125,22 @@ def test_rt_budget_warning_thresholds():
     assert rt_budget_warning(0.00093, 0.001, None) is None  # no throttle: nothing to hit
     with pytest.raises(ValueError, match="period_s"):
         rt_budget_warning(0.001, 0.0, budget)
+
+
+def test_nice_is_granted_with_the_privilege_and_refused_without():
+    out = in_child("""
+        granted = apply_realtime(RealtimeRequest(nice=-5))
+        seen = os.getpriority(os.PRIO_PROCESS, 0)
+        resource.setrlimit(resource.RLIMIT_NICE, (0, 0))
+        if os.geteuid() == 0:
+            os.setuid(65534)
+        refused = apply_realtime(RealtimeRequest(nice=-15))
+        print(json.dumps(dict(granted=granted.to_dict(), seen=seen, refused=refused.to_dict(),
+                              line=granted.summary_line())))
+    """)
+    if os.geteuid() == 0:
+        assert out["seen"] == -5 and out["granted"]["nice"] == -5 and out["granted"]["refused"] == []
+        assert "SCHED_OTHER nice -5" in out["line"]
+    (line,) = out["refused"]["refused"]
+    assert line.startswith("nice -15 refused (PermissionError") and "CAP_SYS_NICE" in line
+    assert out["refused"]["nice"] > -15

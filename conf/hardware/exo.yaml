@@ -33,6 +33,7 @@ loop:                     # the control loop runs in its own process, the sole o
   # Real-time settings of the loop process, taken when the kernel allows them and reported in
   # summary.json (device.process.realtime) either way; only real time uses them.
   priority: 80            # SCHED_FIFO priority 1–99 (0: the ordinary scheduler)
+  nice: -10               # the ordinary scheduler's weight (-20…19), what counts when FIFO is off or refused
   cpu: null               # pin the loop process to this CPU (null: any)
   lock_memory: true       # mlockall: no page faults in the tick path
   gc_freeze: true         # collect once, freeze and disable the garbage collector in the loop

@@ -360,6 +360,7 @@ def _validate_loop(cfg: DictConfig) -> None:
             "in its own process, so nothing the session does can hold up a tick or leave torque on after a crash."
         )
     _int(cfg, "hardware.loop.priority", 0, 99)
+    _int(cfg, "hardware.loop.nice", -20, 19)
     cpu = _get(cfg, "hardware.loop.cpu")
     if cpu is not None:
         _int(cfg, "hardware.loop.cpu", 0, (os.cpu_count() or 1) - 1)

@@ -40,8 +40,11 @@ class RealtimeRequest:
     cpu: int | None = None  # pin the loop's thread to this CPU
     lock_memory: bool = False  # mlockall(MCL_CURRENT | MCL_FUTURE): no page faults mid-tick
     gc_freeze: bool = False  # collect, freeze, disable: no collector pause mid-tick
+    nice: int = 0  # the ordinary scheduler's weight (−20…19): what counts when SCHED_FIFO is not used
 
     def __post_init__(self) -> None:
+        if not _is_int(self.nice) or not -20 <= self.nice <= 19:
+            raise ValueError(f"`nice` = {self.nice!r}: use a whole number from -20 (most CPU) to 19.")
         if not _is_int(self.priority) or not 0 <= self.priority <= FIFO_MAX_PRIORITY:
             raise ValueError(
                 f"`priority` = {self.priority!r}: use a whole number from 1 to {FIFO_MAX_PRIORITY} "
@@ -71,6 +74,7 @@ class RealtimeMode:
     refused: tuple[str, ...]  # one line per refused setting, saying what to change
     preempt_rt: bool
     rt_budget: float | None  # sched_rt_runtime_us / sched_rt_period_us; None: unknown or no throttle
+    nice: int = 0  # the thread's nice value (what the ordinary scheduler weighs it by)
 
     def to_dict(self) -> dict[str, Any]:
         """For summary.json (tuples as lists)."""
@@ -78,7 +82,11 @@ class RealtimeMode:
 
     def summary_line(self) -> str:
         """One line for the console, once at start-up."""
-        sched = f"{self.scheduler} {self.priority}" if self.scheduler == "SCHED_FIFO" else self.scheduler
+        sched = (
+            f"{self.scheduler} {self.priority}"
+            if self.scheduler == "SCHED_FIFO"
+            else f"{self.scheduler} nice {self.nice}"
+        )
         memory = "memory locked" if self.memory_locked else "memory not locked"
         kernel = "PREEMPT_RT kernel" if self.preempt_rt else "kernel not PREEMPT_RT"
         budget = "no RT throttle" if self.rt_budget is None else f"RT throttle {self.rt_budget:.0%}"
@@ -113,6 +121,14 @@ def apply_realtime(req: RealtimeRequest) -> RealtimeMode:
                 f"mlockall refused ({_why(exc)}): run as root (CAP_IPC_LOCK), or raise the locked-memory limit "
                 "(`ulimit -l unlimited`, /etc/security/limits.conf `@exorun - memlock unlimited`)"
             )
+    if req.nice:  # per thread on Linux (pid 0: the calling thread)
+        try:
+            os.setpriority(os.PRIO_PROCESS, 0, req.nice)
+        except OSError as exc:
+            refused.append(
+                f"nice {req.nice} refused ({_why(exc)}): run as root (CAP_SYS_NICE), or allow it "
+                f"(/etc/security/limits.conf `@exorun - nice {req.nice}`)"
+            )
     if req.priority:  # last: everything above ran at normal priority
         p = req.priority
         try:
@@ -133,6 +149,7 @@ def apply_realtime(req: RealtimeRequest) -> RealtimeMode:
         refused=tuple(refused),
         preempt_rt=_preempt_rt(),
         rt_budget=_rt_budget(),
+        nice=os.getpriority(os.PRIO_PROCESS, 0),
     )
 
 
