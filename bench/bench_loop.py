@@ -7,7 +7,7 @@ The baseline, measured in the same run: the loop as a thread of the session's pr
 `hardware.loop.process=false` still does), beside the same loads while the session's own Python
 work (a busy thread, as the VLM client, MLflow and the console are) shares its interpreter.
 
-    python bench/bench_loop.py              # the full table (≈ 6 min on 2 cores)
+    python bench/bench_loop.py              # the full table (≈ 8 min on 2 cores)
     python bench/bench_loop.py --quick      # 200 Hz and 1 kHz alone and beside the study, 10 s each
 """
 
@@ -41,16 +41,22 @@ from exorun.device.realtime import RealtimeRequest, apply_realtime, reset_realti
 from exorun.types import Params
 
 WARMUP_S = 1.0
+# Scheduling of the loop: (SCHED_FIFO priority, nice). "nice -10" is the shipped default when
+# FIFO is off or refused; "nice 0" what any process gets; "FIFO 80" the shipped default.
+MODES = {"nice 0": (0, 0), "nice -10": (0, -10), "FIFO 80": (80, -10)}
+BASELINE_MODES = ("nice 0", "FIFO 80")  # the old design had no nice setting
 
 
-def _cfg(rate_hz: float, rt: bool, in_process: bool):
+def _cfg(rate_hz: float, mode: str, in_process: bool):
+    priority, nice = MODES[mode]
     overrides = [
         "tracking=none",
         "hardware=mock",
         "hardware.realtime=true",
         "hardware.can.log=null",
         f"hardware.rate_hz={rate_hz}",
-        f"hardware.loop.priority={80 if rt else 0}",
+        f"hardware.loop.priority={priority}",
+        f"hardware.loop.nice={nice}",
         f"hardware.loop.process={not in_process}",
     ]
     with initialize_config_dir(config_dir=str(shipped_conf()), version_base="1.3"):
@@ -67,9 +73,9 @@ def _figures(latency_s: np.ndarray, compute_s: np.ndarray, ticks: int, missed: i
     }
 
 
-def run_process(rate_hz: float, rt: bool, seconds: float, run_dir: Path) -> dict:
+def run_process(rate_hz: float, mode: str, seconds: float, run_dir: Path) -> dict:
     """The product path: the loop in its own process; figures from its telemetry."""
-    cfg = _cfg(rate_hz, rt, in_process=False)
+    cfg = _cfg(rate_hz, mode, in_process=False)
     device = build_device(cfg, build_world(cfg), run_dir)
     device.notify = lambda text: None  # the table says it
     with device:
@@ -78,19 +84,21 @@ def run_process(rate_hz: float, rt: bool, seconds: float, run_dir: Path) -> dict
         before = device.telemetry()
         device.walk(seconds, "measured")
         rows = device.telemetry()
-        mode = device.info.get("realtime") or {}
+        got = device.info.get("realtime") or {}
     assert device.ring.dropped == 0, "the benchmark lost telemetry rows"
     missed = int(rows[-1, COL["missed_total"]] - before[-1, COL["missed_total"]])
     elapsed = float(rows[-1, COL["t_s"]] - before[-1, COL["t_s"]])
     out = _figures(rows[:, COL["latency_s"]], rows[:, COL["compute_s"]], len(rows), missed, elapsed)
-    return {**out, "scheduler": mode.get("scheduler", "?")}
+    return {**out, "scheduler": _granted(got.get("scheduler", "?"), got.get("priority"), got.get("nice"))}
 
 
-def run_thread(rate_hz: float, rt: bool, seconds: float, run_dir: Path) -> dict:
+def run_thread(rate_hz: float, mode: str, seconds: float, run_dir: Path) -> dict:
     """The baseline: the loop ticking on the calling thread of this (busy) process."""
-    cfg = _cfg(rate_hz, rt, in_process=True)
+    cfg = _cfg(rate_hz, mode, in_process=True)
     mock = build_device(cfg, build_world(cfg), run_dir)
-    mode = apply_realtime(RealtimeRequest(priority=80)) if rt else None
+    priority, _ = MODES[mode]
+    rt = priority > 0
+    got = apply_realtime(RealtimeRequest(priority=priority)) if rt else None
     try:
         with mock:
             stats = mock.device.loop.stats
@@ -104,7 +112,11 @@ def run_thread(rate_hz: float, rt: bool, seconds: float, run_dir: Path) -> dict:
     finally:
         if rt:
             reset_realtime()
-    return {**out, "scheduler": mode.scheduler if mode else "SCHED_OTHER"}
+    return {**out, "scheduler": _granted(got.scheduler, got.priority, 0) if got else "SCHED_OTHER nice 0"}
+
+
+def _granted(scheduler: str, priority: int | None, nice: int | None) -> str:
+    return f"{scheduler} {priority}" if scheduler == "SCHED_FIFO" else f"{scheduler} nice {nice}"
 
 
 @contextlib.contextmanager
@@ -147,7 +159,7 @@ def main() -> None:
         f"uid {os.getuid()}; loop on the mock rig (2 simulated AK80-9 on a virtual bus, TCN, safety; CAN log off); "
         f"{args.seconds:.0f} s per row after {WARMUP_S:.0f} s warm-up"
     )
-    results: list[tuple[str, str, float, bool, dict]] = []
+    results: list[tuple[str, str, float, str, dict]] = []
     with TemporaryDirectory() as tmp:
         for load_name in loads:
             with LOADS[load_name]() as load:
@@ -155,13 +167,15 @@ def main() -> None:
                 if load_name == loads[-1]:  # the baseline, beside the heaviest load, with a busy session
                     placements.append(("session thread", run_thread))
                 for rate in (200.0, 1000.0):
-                    for rt in (False, True):
+                    for mode in MODES:
                         for where, run in placements:
+                            if where == "session thread" and mode not in BASELINE_MODES:
+                                continue
                             ctx = busy_session() if where == "session thread" or load_name == loads[-1] else None
                             with ctx or contextlib.nullcontext():
-                                r = run(rate, rt, args.seconds, Path(tmp))
+                                r = run(rate, mode, args.seconds, Path(tmp))
                             label = load_name + (" + busy session" if ctx else "")
-                            results.append((label, where, rate, rt, r))
+                            results.append((label, where, rate, mode, r))
                             print(_row(*results[-1]), flush=True)
             if load is not None:  # counted on exit: it ran all along
                 ran = load if isinstance(load, tuple) else (load,)
@@ -170,44 +184,41 @@ def main() -> None:
     _targets(results)
 
 
-def _row(load: str, where: str, rate: float, rt: bool, r: dict) -> str:
+def _row(load: str, where: str, rate: float, mode: str, r: dict) -> str:
     return (
-        f"{load:30s} {where:15s} {rate:6.0f} Hz  {'FIFO 80' if rt else 'normal':7s} ({r['scheduler']:11s})  "
+        f"{load:30s} {where:15s} {rate:6.0f} Hz  {mode:8s} (got {r['scheduler']:17s})  "
         f"achieved {r['achieved_hz']:7.1f} Hz  missed {r['missed_pct']:7.3f} %  "
         f"jitter p99 {r['jitter_p99_us']:7.0f} µs  "
         f"latency p99 {r['latency_p99_us']:7.0f} µs  compute median {r['compute_median_us']:5.0f} µs"
     )
 
 
-def _targets(results: list[tuple[str, str, float, bool, dict]]) -> None:
+def _targets(results: list[tuple[str, str, float, str, dict]]) -> None:
     """The issue's targets against this run's rows (loaded rows only, the product path)."""
-    own = [(load, rate, rt, r) for load, where, rate, rt, r in results if where == "own process"]
+    own = [(load, rate, mode, r) for load, where, rate, mode, r in results if where == "own process"]
     loaded = [x for x in own if x[0] != "alone"]
 
-    def worst(rate: float, rt: bool) -> float:
-        return max(r["missed_pct"] for _, ra, t, r in loaded if ra == rate and t == rt)
+    def worst(rate: float, mode: str) -> float:
+        return max(r["missed_pct"] for _, ra, m, r in loaded if ra == rate and m == mode)
 
     medians = [r["compute_median_us"] for *_, r in own]
     checks = [
-        ("200 Hz beside the load, no RT priority: < 0.1 % missed", worst(200.0, False), 0.1),
-        ("200 Hz beside the load, SCHED_FIFO: 0 missed", worst(200.0, True), 0.0),
-        ("1 kHz beside the load, SCHED_FIFO: < 1 % missed", worst(1000.0, True), 1.0),
+        ("200 Hz beside the load, no RT priority (nice -10): < 0.1 %", worst(200.0, "nice -10"), 0.1),
+        ("  the same at nice 0 (for comparison)", worst(200.0, "nice 0"), 0.1),
+        ("200 Hz beside the load, SCHED_FIFO: 0 missed", worst(200.0, "FIFO 80"), 0.0),
+        ("1 kHz beside the load, SCHED_FIFO: < 1 % missed", worst(1000.0, "FIFO 80"), 1.0),
         ("median tick compute ≤ 300 µs (virtual bus), worst row", max(medians), 300.0),
     ]
-    print("targets (worst loaded row of the loop process):")
+    print("targets (worst loaded row of the loop process, missed in %):")
     for text, value, limit in checks:
-        ok = value <= limit if limit == 0.0 else value < limit if "missed" in text else value <= limit
-        print(f"  {'met ' if ok else 'MISS'}  {text:58s} {value:8.3f}")
-    base = [(load, rate, rt, r) for load, where, rate, rt, r in results if where == "session thread"]
-    for load, rate, rt, r in base:
-        new = next(x for lo, ra, t, x in own if lo == load and ra == rate and t == rt)
-        ratio = r["missed_pct"] / new["missed_pct"] if new["missed_pct"] else float("inf")
+        ok = value <= limit if limit == 0.0 or "compute" in text else value < limit
+        print(f"  {'met ' if ok else 'MISS'}  {text:62s} {value:8.3f}")
+    base = [(load, rate, mode, r) for load, where, rate, mode, r in results if where == "session thread"]
+    for load, rate, mode, r in base:
+        new = next(x for lo, ra, m, x in own if lo == load and ra == rate and m == mode)
         print(
-            f"  baseline, {load}, {rate:.0f} Hz, {'FIFO' if rt else 'normal'}: session thread {r['missed_pct']:.3f} % "
-            f"missed vs own process {new['missed_pct']:.3f} % ({ratio:.1f}× fewer)"
-            if new["missed_pct"]
-            else f"  baseline, {load}, {rate:.0f} Hz, {'FIFO' if rt else 'normal'}: session thread "
-            f"{r['missed_pct']:.3f} % missed vs own process 0 %"
+            f"  baseline, {load}, {rate:.0f} Hz, {mode}: session thread {r['missed_pct']:.3f} % missed "
+            f"vs own process {new['missed_pct']:.3f} %"
         )
 
 

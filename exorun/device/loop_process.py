@@ -417,6 +417,7 @@ class LoopProcess:
         if not self.spec.realtime:
             self.params = self._call("apply", params)
             return self.params
+        self._drain()
         self._check_loop()
         safe = clamp_params(params, self.spec.scale_max_pct, self.spec.delay_max_s)
         if safe != self.params:
@@ -553,8 +554,8 @@ class LoopProcess:
         return np.concatenate(kept) if kept else np.zeros((0, len(COL)))
 
     def _check_loop(self) -> None:
-        """DeviceFault when the loop process died, stopped publishing, or faulted."""
-        self._drain()
+        """DeviceFault when the loop process died, stopped publishing, or faulted (as of the
+        telemetry last drained: the caller drains, so no row it keeps goes elsewhere)."""
         if not self._alive():
             raise self._loop_gone()
         age = self.ring.last_row_age_s
