@@ -117,7 +117,10 @@ def test_cohort_draws_distinct_participants_with_cis(study_cfg, tmp_path):
     prefs = [json.loads(p.read_text()) for p in (tmp_path / "c" / "sessions").glob("*/session.json")]
     assert len(prefs) == 4
     comp = summary["comparisons"]["f3_lap2_minus_lap1"]["one_shot_rate"]
-    assert set(comp) == {"difference", "ci95", "significant"}
+    assert {"difference", "ci95", "significant", "p_value", "min_attainable_p", "effect_size_dz"} <= set(comp)
+    # Four participants: the exact sign-flip test cannot go below 2/16, so nothing is "significant".
+    assert comp["participants"] == 4 and comp["min_attainable_p"] == 0.125 and comp["significant"] is False
+    assert comp["distinct_bootstrap_resamples"] == 35
 
 
 def test_population_draw_is_seeded_and_jittered():

@@ -93,8 +93,12 @@ def render_report(summary: Mapping[str, Any], meta: Mapping[str, Any], figures: 
         "",
         "## Does the last lap beat the first?",
         "",
-        "Paired participant bootstrap of (last lap − lap 1); *significant* when the 95 % CI excludes 0.",
+        "Last lap − lap 1, pooled over episodes, with the paired participant bootstrap's 95 % interval; "
+        "p: exact two-sided sign-flip test of the per-participant differences (each participant's "
+        "difference equally likely either sign under no change), d_z: their mean / SD; "
+        "*significant* only when p < 0.05.",
         "",
+        *_small_sample_warning(summary),
         "| framework | " + " | ".join(f"Δ {long(k)}" for k in DELTAS) + " |",
         "|---|---|---|---|",
     ]
@@ -109,10 +113,32 @@ def render_report(summary: Mapping[str, Any], meta: Mapping[str, Any], figures: 
             text = pattern.format(c["difference"] * scale)
             if c["ci95"]:
                 text += f" [{pattern.format(c['ci95'][0] * scale)}, {pattern.format(c['ci95'][1] * scale)}]"
+            if c.get("p_value") is not None:
+                text += f", p = {c['p_value']:.2f}"
+                if c.get("effect_size_dz") is not None:
+                    text += f", d_z = {c['effect_size_dz']:.2f}"
             cells.append(text + (" **significant**" if c["significant"] else ""))
         lines.append(f"| {name.split('_')[0].upper()} | " + " | ".join(cells) + " |")
     lines += ["", "## Figures", ""] + [f"![{f}]({f})" for f in figures] + [""]
     return "\n".join(lines)
+
+
+def _small_sample_warning(summary: Mapping[str, Any]) -> list[str]:
+    """A paragraph when the cohort is too small for any test here to reach p < 0.05."""
+    comps = [c for comp in summary["comparisons"].values() for c in comp.values() if c.get("min_attainable_p")]
+    if not comps:
+        return []
+    worst = max(comps, key=lambda c: c["min_attainable_p"])
+    if worst["min_attainable_p"] < 0.05:
+        return []
+    n = worst["participants"]
+    return [
+        f"**With n = {n} participants no difference here can reach p < 0.05** (the smallest attainable p is "
+        f"{worst['min_attainable_p']:.2f}), and the participant bootstrap has only "
+        f"{worst['distinct_bootstrap_resamples']} distinct resamples: read these differences as descriptive, "
+        "and compare each with the no-learning framework (F1) on the same participants.",
+        "",
+    ]
 
 
 def reported_freeze(summary: Mapping[str, Any]) -> float:

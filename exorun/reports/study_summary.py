@@ -8,7 +8,12 @@ from dataclasses import dataclass
 from typing import Any
 
 from exorun.metrics.episodes import SATISFIED, Episode, episode_metrics
-from exorun.metrics.stats import cluster_bootstrap_ci, paired_difference_ci
+from exorun.metrics.stats import (
+    cluster_bootstrap_ci,
+    distinct_bootstrap_resamples,
+    paired_difference_ci,
+    paired_sign_flip_test,
+)
 from exorun.records.interaction import Interaction
 
 # Thesis ch. 5 (F3, lap 1 → lap 2, n = 3) and §6.1 (F1 freeze rate). Reported, not simulated.
@@ -145,15 +150,37 @@ def summarize(
             ]
             comp = {}
             for name in ("one_shot_rate", "mean_terminal_likert", "no_improvement_rate"):
-                est, lo, hi = paired_difference_ci(pairs, STATISTICS[name], resamples, seed)
+                stat = STATISTICS[name]
+                est, lo, hi = paired_difference_ci(pairs, stat, resamples, seed)
+                test = paired_sign_flip_test(_per_participant_differences(pairs, stat), seed=seed)
                 comp[name] = {
-                    "difference": est,
-                    "ci95": None if lo is None else [lo, hi],
-                    "significant": lo is not None and (lo > 0 or hi < 0),
+                    "difference": est,  # pooled over episodes, last lap − lap 1
+                    "ci95": None if lo is None else [lo, hi],  # paired participant bootstrap of it
+                    "participants": test.n,
+                    "mean_participant_difference": test.mean_difference,
+                    "p_value": test.p_value,  # exact sign-flip test of the per-participant differences
+                    "min_attainable_p": test.min_attainable_p,
+                    "effect_size_dz": test.effect_size_dz,
+                    "distinct_bootstrap_resamples": distinct_bootstrap_resamples(len(pairs)),
+                    # From the test, never from a bootstrap CI: with 3 people that CI has 10 distinct
+                    # resamples and excludes 0 whenever all three move the same way.
+                    "significant": test.p_value is not None and test.p_value < 0.05,
                 }
             out["comparisons"][f"{fw}_lap{laps}_minus_lap1"] = comp
     out["participants"] = people
     out["thesis_reported"] = THESIS_REPORTED
+    return out
+
+
+def _per_participant_differences(
+    pairs: Sequence[tuple[list[EpisodeRow], list[EpisodeRow]]], stat: Callable[[list[EpisodeRow]], float | None]
+) -> list[float]:
+    """statistic(last lap) − statistic(lap 1) for each participant with both (the test's units)."""
+    out = []
+    for first, last in pairs:
+        a, b = stat(first), stat(last)
+        if a is not None and b is not None:
+            out.append(b - a)
     return out
 
 
