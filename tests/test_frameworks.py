@@ -101,6 +101,7 @@ def test_noisy_rules_ignoring_imu_loses_ramps():
         ("f2_loop", "values", True, 6, True),
         ("f3", "bandit", True, 6, None),
         ("f3_single", "bandit", False, 1, None),
+        ("random_mask", "bandit", True, 6, None),
     ],
 )
 def test_framework_and_ablation_configs(make_cfg, framework, kind, loop, cap, exemplars):
@@ -125,7 +126,7 @@ def test_f2_corrects_once_and_records_exemplars(make_cfg, run_session):
     assert all("freeze" in r.decision for r in result.records)
 
 
-@pytest.mark.parametrize("framework", ["f1", "f2", "f2_loop", "f3", "f3_single"])
+@pytest.mark.parametrize("framework", ["f1", "f2", "f2_loop", "f3", "f3_single", "random_mask"])
 def test_each_framework_option_builds_its_policy_from_its_settings(make_cfg, framework):
     from exorun.app.factory import build_policy
     from exorun.frameworks.f3 import F3Policy
@@ -165,3 +166,35 @@ def test_noisy_rules_settings_build_with_the_session_seed(make_cfg):
     noisy = build_interpreter(make_cfg("model=noisy_rules", "model.flip_rate=0.5", "model.steep_deg=9", "seed=4"))
     assert isinstance(noisy, NoisyRulesInterpreter) and noisy.seed == 4 and noisy.flip_rate == 0.5
     assert noisy.base.th.steep_deg == 9.0
+
+
+def test_the_random_mask_control_never_learns(make_cfg, run_session):
+    """Its choices after a whole session's history are the fresh policy's (F3's are not), and
+    every choice stays inside the interpreter's direction mask."""
+    from exorun.app.factory import build_policy
+    from exorun.frameworks.f3 import RandomInMaskPolicy
+
+    cfg = make_cfg("framework=random_mask", "user=p1")
+    result, _ = run_session(cfg)
+    records = result.records
+    fresh, taught = build_policy(cfg), build_policy(cfg)
+    assert isinstance(taught, RandomInMaskPolicy)
+    taught.rebuild(records)
+    for r in records:
+        taught.learn(r)
+    for r in records[:20]:
+        label = f"probe/{r.record_id}"
+        assert taught.propose(r.interpretation, r.params_before, label) == fresh.propose(
+            r.interpretation, r.params_before, label
+        )
+    f3 = build_policy(make_cfg("framework=f3", "user=p1"))
+    f3_fresh = build_policy(make_cfg("framework=f3", "user=p1"))
+    f3.rebuild(records)
+    assert any(
+        f3.propose(r.interpretation, r.params_before, "p").params
+        != f3_fresh.propose(r.interpretation, r.params_before, "p").params
+        for r in records
+    )
+    for r in records:
+        if r.interpretation.direction == "increase" and r.interpretation.parameters_to_change == "scale":
+            assert r.params_after.scale_pct >= r.params_before.scale_pct

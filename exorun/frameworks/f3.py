@@ -7,7 +7,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -119,12 +119,13 @@ class F3Settings(FrameworkSettings):
     """`framework=f3|f3_single`: the `bandit` group's LinUCB bandits choose; the loop iterates."""
 
     KIND = "bandit"
+    POLICY: ClassVar[type[F3Policy]] = F3Policy
 
     def build(self, wiring: Wiring) -> F3Policy:
         b: BanditSettings | None = wiring.bandit
         if b is None:
             raise ValueError("F3 learns with the `bandit` group: pass its settings as Wiring.bandit")
-        return F3Policy(
+        return self.POLICY(
             scale_grid=b.scale_grid(),
             delay_grid=b.delay_grid(),
             encoder=b.encoder(),
@@ -137,3 +138,24 @@ class F3Settings(FrameworkSettings):
             max_iterations=self.max_iterations,
             name=self.name,
         )
+
+
+class RandomInMaskPolicy(F3Policy):
+    """The no-learning control for F3: the same arms, the same direction mask, the same loop, but
+    bandits that never learn, so every choice is a seeded uniform draw inside the mask (a cold
+    LinUCB scores all arms alike). A trend it shows across laps needs no learning: it comes from
+    the protocol (settings carried between tasks, episodes opened only below 5) or the simulator."""
+
+    def rebuild(self, history: Sequence[Interaction]) -> None:
+        for bandit in self.bandits.values():
+            bandit.reset()
+
+    def learn(self, record: Interaction) -> None:
+        return None
+
+
+@dataclass(frozen=True, kw_only=True)
+class RandomInMaskSettings(F3Settings):
+    """`framework=random_mask`: F3 without learning (`RandomInMaskPolicy`), a control for F3."""
+
+    POLICY: ClassVar[type[F3Policy]] = RandomInMaskPolicy

@@ -32,7 +32,13 @@ METRICS: dict[str, Metric] = {
             definition="last − first over loop-engaged episodes",
         ),
         Metric("mean_iterations", "iters/ep", "iterations per episode"),
-        Metric("iterations_to_satisfaction", "iters to ≥5", "iterations to satisfaction"),
+        Metric("satisfied_rate", "satisfied", "satisfied rate", True, "episodes whose last rating is ≥ 5"),
+        Metric(
+            "iterations_to_satisfaction",
+            "iters to ≥5",
+            "iterations to satisfaction (satisfied episodes only)",
+            definition="mean iterations of the episodes that reached ≥ 5: read beside the satisfied rate",
+        ),
         Metric(
             "freeze_rate", "freeze", "freeze rate", True, "the interpreter names a change but proposes no new values"
         ),

@@ -101,9 +101,9 @@ def fig_settled(
 def fig_comparison(summary, frameworks, path: Path) -> Path:
     metrics = [
         (key, long(key) + (" %" if METRICS[key].rate else ""), 100 if METRICS[key].rate else 1)
-        for key in ("mean_terminal_likert", "one_shot_rate", "regret", "iterations_to_satisfaction")
+        for key in ("mean_terminal_likert", "one_shot_rate", "regret", "satisfied_rate", "iterations_to_satisfaction")
     ]
-    fig, axes = plt.subplots(1, len(metrics), figsize=(14, 3.8))
+    fig, axes = plt.subplots(1, len(metrics), figsize=(17, 3.8))
     for ax, (metric, label, scale) in zip(axes, metrics, strict=True):
         ys, lo, hi = [], [], []
         for fw in frameworks:

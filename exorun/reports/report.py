@@ -15,6 +15,7 @@ ROWS = tuple(
         ("no_improvement_rate", "{:.0f} %"),
         ("mean_terminal_likert", "{:.2f}"),
         ("mean_within_episode_gain", "{:+.2f}"),
+        ("satisfied_rate", "{:.0f} %"),
         ("iterations_to_satisfaction", "{:.2f}"),
         ("freeze_rate", "{:.1f} %"),
         ("exploration_breadth", "{:.1f}"),

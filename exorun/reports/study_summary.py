@@ -88,6 +88,11 @@ def _iterations_to_satisfaction(rows: list[EpisodeRow]) -> float | None:
     return _mean([len(r.ratings) for r in rows if r.ratings[-1] >= SATISFIED])
 
 
+def _satisfied_rate(rows: list[EpisodeRow]) -> float | None:
+    """Episodes that ended at ≥ 5 (iterations to satisfaction counts only these: shown beside it)."""
+    return _mean([1.0 if r.ratings[-1] >= SATISFIED else 0.0 for r in rows])
+
+
 def _freeze_rate(rows: list[EpisodeRow]) -> float | None:
     known = [r for r in rows if r.freeze_known]
     n = sum(len(r.ratings) for r in known)
@@ -115,6 +120,7 @@ STATISTICS: dict[str, Callable[[list[EpisodeRow]], float | None]] = {
     "no_improvement_rate": _metric("no_improvement_rate"),
     "mean_terminal_likert": _metric("mean_terminal_likert"),
     "mean_within_episode_gain": _metric("mean_within_episode_gain"),
+    "satisfied_rate": _satisfied_rate,
     "iterations_to_satisfaction": _iterations_to_satisfaction,
     "freeze_rate": _freeze_rate,
     "exploration_breadth": _exploration_breadth,
