@@ -156,6 +156,7 @@ END_TO_END_TESTS = {
     "test_pilot_study_outputs_and_recomputed_numbers",
     "test_report_recomputed_by_exorun_report",
     "test_cohort_draws_distinct_participants_with_cis",
+    "test_the_report_names_every_framework_and_its_no_learning_controls",
     # test_cli.py: a session that crashes, then its background MLflow sync
     "test_a_failed_session_is_logged_in_the_background_as_failed",
 }

@@ -135,3 +135,14 @@ def test_population_draw_is_seeded_and_jittered():
     pop = {"scale_sd_pct": 3.0, "delay_sd_s": 0.03, "tilt_sd_deg": 2.0, "weight_cv": 0.15}
     a, b, c = draw_user(base, 0, 7, pop), draw_user(base, 0, 7, pop), draw_user(base, 1, 7, pop)
     assert a == b and a != c and a["id"] == "c001" and base["preferences"]["t"]["scale_pct"] == 20.0
+
+
+def test_the_report_names_every_framework_and_its_no_learning_controls(study_cfg, tmp_path):
+    from rich.console import Console
+
+    cfg = study_cfg("study.frameworks=[f2_loop,random_mask]", "track.laps=2", "study.participants=[p1,p2]")
+    run_study(cfg, tmp_path / "s", tmp_path, [], Console(quiet=True), show_progress=False)
+    report = (tmp_path / "s" / "report.md").read_text()
+    assert "| F2_LOOP |" in report and "| RANDOM_MASK |" in report  # not both cut to "F2" / "RANDOM"
+    assert "No-learning controls in this study: RANDOM_MASK" in report
+    assert "no difference here can reach p < 0.05" in report  # two participants: p ≥ 0.5

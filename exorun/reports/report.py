@@ -119,9 +119,29 @@ def render_report(summary: Mapping[str, Any], meta: Mapping[str, Any], figures: 
                 if c.get("effect_size_dz") is not None:
                     text += f", d_z = {c['effect_size_dz']:.2f}"
             cells.append(text + (" **significant**" if c["significant"] else ""))
-        lines.append(f"| {name.split('_')[0].upper()} | " + " | ".join(cells) + " |")
+        framework = name.rsplit("_lap", 2)[0]  # "<framework>_lap<N>_minus_lap1": f2_loop keeps its name
+        lines.append(f"| {framework.upper()} | " + " | ".join(cells) + " |")
+    lines += ["", _controls_line(fws)]
     lines += ["", "## Figures", ""] + [f"![{f}]({f})" for f in figures] + [""]
     return "\n".join(lines)
+
+
+NO_LEARNING = ("f1", "random_mask")  # frameworks that cannot learn: their lap trends need no learning
+
+
+def _controls_line(frameworks: Sequence[str]) -> str:
+    """Which no-learning controls ran on the same participants and seeds, or that none did."""
+    controls = [fw for fw in frameworks if fw in NO_LEARNING]
+    if controls:
+        return (
+            f"No-learning controls in this study: {', '.join(fw.upper() for fw in controls)} (same participants "
+            "and seeds). A lap-over-lap change a control shows too needs no learning: it comes from the protocol "
+            "(settings carried between tasks, episodes opened only below 5) or from the simulator."
+        )
+    return (
+        "No no-learning control ran in this study: add `f1` or `random_mask` to `study.frameworks` before "
+        "reading a lap-over-lap change as learning."
+    )
 
 
 def _small_sample_warning(summary: Mapping[str, Any]) -> list[str]:
