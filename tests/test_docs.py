@@ -7,7 +7,7 @@ import pytest
 from omegaconf import OmegaConf
 
 DOC = (Path(__file__).resolve().parent.parent / "docs" / "config.md").read_text()
-FREE_FORM = ("preferences", "task_lean_deg", "phrases")  # keyed by task or topic: documented as <task>
+FREE_FORM = ("preferences", "task_lean_deg")  # keyed by task: documented as <task>
 
 
 def _leaves(node, prefix=""):

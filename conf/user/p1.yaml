@@ -21,12 +21,32 @@ preferences:                    # hidden preferred (scale %, delay s) per task
   ramp_descent: {scale_pct: 14.0, delay_s: 0.08}
   stair_ascent: {scale_pct: 30.0, delay_s: 0.02}
   stair_descent: {scale_pct: 17.0, delay_s: 0.07}
-perception:                     # Likert points lost per unit error; delay is harder to feel
-  scale_weight_per_pct: 0.45    # 5 % off costs ~2 points
-  delay_weight_per_s: 14.0      # 0.05 s off costs 0.7 points: delay is harder to feel
-  noise_sd: 0.45
-speech:
-  scale_salience: 1.6           # scale errors are talked about more readily (pilot: 55 % vs 34 %)
-  p_both: 0.25
-  p_ambiguous: 0.03
-  p_wrong_delay_direction: 0.12
+perception:                     # how this person feels and rates a setting (exorun.sim.rating)
+  scale_weight_per_pct: 0.45   # Likert lost per % beyond the JND
+  delay_weight_per_s: 14.0     # Likert lost per s beyond the JND: timing is harder to feel
+  scale_jnd_pct: 1.5            # scale errors under this go unnoticed
+  delay_jnd_s: 0.04             # delay errors under this go unnoticed (much wider: ch. 6)
+  too_strong_factor: 1.3        # too strong is disliked more than too weak
+  too_late_factor: 1.0          # too late vs too early
+  contrast_gain: 0.3            # a setting is rated partly against the one walked before it
+  noise_sd: 0.6                # rater noise (Likert points)
+  lapse_rate: 0.04              # ratings unrelated to the setting (uniform 1–7)
+  fatigue_per_trial: 0.015      # comfort lost per trial walked in the session
+  drift_scale_sd_pct: 1.5       # day-to-day variation of the preferred scale (per session)
+  drift_delay_sd_s: 0.015       # day-to-day variation of the preferred delay (per session)
+speech:                         # how they turn it into words (exorun.sim.intent, exorun.sim.speech)
+  scale_salience: 1.6          # scale errors come to mind more readily than timing ones
+  perceive_sd: 0.4              # noise on each felt loss when deciding what to say
+  p_both: 0.3                  # name both when both are felt the same way
+  p_vague: 0.03                 # "it just feels off"
+  p_misattribution: 0.08        # blame the parameter that is not the problem (thesis user 3)
+  p_wrong_delay_direction: 0.12 # ask for later when earlier is wanted, or the reverse
+  small_loss: 1.0               # felt loss under this: "a bit"
+  large_loss: 2.5               # felt loss over this: "a lot"
+  p_filler: 0.25                # um, uh, okay so
+  p_hedge: 0.2                  # I think, maybe
+  p_disfluency: 0.1             # it's, it's too early
+  p_negation: 0.25              # it's not strong enough
+  p_comparison: 0.3             # better than before, but ...
+  p_task_mention: 0.2           # on these stairs ...
+  p_number: 0.08                # like five percent more

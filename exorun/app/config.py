@@ -106,6 +106,12 @@ def _section(cfg: DictConfig, key: str) -> DictConfig:
     return node
 
 
+def _settings_section(cfg: DictConfig, key: str, cls: type[Settings]) -> Settings:
+    """A plain section (no `_target_`) checked by the settings class that reads it."""
+    node = _section(cfg, key)
+    return cls.load({str(k): _plain(node[k]) for k in node})
+
+
 def non_finite_keys(node: Any, prefix: str = "") -> Iterator[str]:
     """Every key holding NaN or ±inf, anywhere in the config (interpolations resolved)."""
     if isinstance(node, Mapping) or OmegaConf.is_dict(node):
@@ -405,18 +411,18 @@ def _validate_human(cfg: DictConfig) -> None:
 
 def _validate_simulated_user(cfg: DictConfig) -> None:
     """A simulated participant's hidden profile (`user=p1`): only the simulator reads it."""
+    from exorun.sim.intent import SpeechSettings
+    from exorun.sim.rating import PerceptionSettings
+
     _int(cfg, "user.patience_iterations", 1, 100)
     for name in ("user.preferences", "user.body", "user.body.task_lean_deg", "user.perception", "user.speech"):
         _section(cfg, name)
     for task in _get(cfg, "user.preferences"):
         _num(cfg, f"user.preferences.{task}.scale_pct", 0.0, SCALE_MAX_PCT)
         _num(cfg, f"user.preferences.{task}.delay_s", 0.0, DELAY_MAX_S)
-    _num(cfg, "user.perception.scale_weight_per_pct", 0.0, 10.0, open_lo=True)
-    _num(cfg, "user.perception.delay_weight_per_s", 0.0, 1000.0, open_lo=True)
-    _num(cfg, "user.perception.noise_sd", 0.0, 5.0)
-    for key in ("p_both", "p_ambiguous", "p_wrong_delay_direction"):
-        _probability(cfg, f"user.speech.{key}")
-    _num(cfg, "user.speech.scale_salience", 0.0, 10.0, open_lo=True)
+    _settings_section(cfg, "user.perception", PerceptionSettings)
+    _settings_section(cfg, "user.speech", SpeechSettings)
+    _choice(cfg, "participant.speech_split", ("heldout", "dev", "all"))
     _num(cfg, "user.body.resting_tilt_deg", -30.0, 30.0)
     _num(cfg, "user.body.sway_deg", 0.0, 10.0)
     _num(cfg, "user.body.acc_noise_mps2", 0.0, 5.0)

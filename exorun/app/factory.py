@@ -21,7 +21,10 @@ from exorun.interpret.base import Interpreter
 from exorun.records.store import ParticipantStore
 from exorun.session.session import Components, SessionSpec, TaskSpec
 from exorun.settings import Wiring
-from exorun.sim.participant import Perception, PhraseBank, SimulatedParticipant, SpeechStyle
+from exorun.sim.intent import SpeechSettings
+from exorun.sim.participant import SimulatedParticipant
+from exorun.sim.rating import PerceptionSettings
+from exorun.sim.speech import Grammar
 from exorun.sim.world import Body, SimWorld
 from exorun.tracking.mlflow_tracker import SQLITE_PREFIX, MlflowTracker, NullTracker
 from exorun.tracking.sync import BackgroundTracker
@@ -92,8 +95,9 @@ def build_world(cfg: DictConfig) -> SimWorld:
     )
 
 
-def build_participant(cfg: DictConfig, world: SimWorld | None) -> Any:
-    """`user` says who, `participant` how they answer; a simulated one walks `world`."""
+def build_participant(cfg: DictConfig, world: SimWorld | None, run_dir: Path | None = None) -> Any:
+    """`user` says who, `participant` how they answer; a simulated one walks `world` and keeps
+    its memory in `<run_dir>/oracle.jsonl` (simulation only; none without a run directory)."""
     u, ph = cfg.user, cfg.participant
     if ph.kind == "human":
         from exorun.app.console import HumanParticipant
@@ -110,17 +114,16 @@ def build_participant(cfg: DictConfig, world: SimWorld | None) -> Any:
     return SimulatedParticipant(
         participant_id=str(u.id),
         preferences={t: Params(float(p.scale_pct), float(p.delay_s)) for t, p in u.preferences.items()},
-        perception=Perception(**OmegaConf.to_container(u.perception)),  # type: ignore[arg-type]
-        speech=SpeechStyle(**OmegaConf.to_container(u.speech)),  # type: ignore[arg-type]
-        phrases=PhraseBank(
-            phrases=OmegaConf.to_container(ph.phrases),  # type: ignore[arg-type]
-            ambiguous=list(ph.ambiguous),
-            small=list(ph.small),
-            large=list(ph.large),
-        ),
+        perception=PerceptionSettings.load(OmegaConf.to_container(u.perception)),  # type: ignore[arg-type]
+        speech=SpeechSettings.load(OmegaConf.to_container(u.speech)),  # type: ignore[arg-type]
+        grammar=Grammar(split=str(ph.speech_split)),  # type: ignore[arg-type]
         world=world,
         patience_iterations=int(u.patience_iterations),
+        # Each session is another day: its own draw of preference drift (exorun.sim.rating).
+        session_key=str(cfg.framework.name),
+        tasks_per_lap=len(cfg.track.tasks),
         voice=build_voice(cfg),
+        oracle_path=None if run_dir is None else run_dir / "oracle.jsonl",
     )
 
 
@@ -202,7 +205,7 @@ def build_components(cfg: DictConfig, run_dir: Path, launch_dir: Path, parent_tr
     # The participant's lock first: a refused second writer must not have touched the device or its CAN log.
     store = ParticipantStore(store_root, str(cfg.user.id), exclusive=True)
     return Components(
-        participant=build_participant(cfg, world),
+        participant=build_participant(cfg, world, run_dir),
         device=build_device(cfg, world, run_dir),
         camera=settings(cfg, "camera").build(parts),
         interpreter=build_interpreter(cfg),

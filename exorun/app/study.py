@@ -36,6 +36,7 @@ from exorun.app.config import _bool, _choice, _get, _int, _num, validate
 from exorun.app.factory import build_components, build_participant, build_tracker, build_world, session_spec
 from exorun.app.ui import progress_bar
 from exorun.errors import ConfigError, CorruptFileError, RecordError
+from exorun.metrics.intent import intent_agreement
 from exorun.metrics.labels import short
 from exorun.records.interaction import Interaction
 from exorun.records.jsonl import JsonlWriter, corrupt_file_error, inspect_json, read_json, read_jsonl
@@ -295,6 +296,7 @@ def write_study_outputs(
     frameworks = list(dict.fromkeys(cfg.study.frameworks))
     laps = int(cfg.track.laps)
     summary = summarize(rows, frameworks, laps, int(cfg.study.bootstrap_resamples), int(cfg.seed))
+    summary["interpreter_vs_intent"] = _intent_agreement(study_dir, plan, frameworks)
     summary["study"] = {
         "name": str(cfg.study.name),
         "sessions": len(plan),
@@ -360,6 +362,24 @@ def _write_oracle(oracle: JsonlWriter, cfg: DictConfig, records: list[Interactio
                 "regret": person.regret(r.task, r.params_after),
             }
         )
+
+
+def _intent_agreement(study_dir: Path, plan: Sequence[PlannedSession], frameworks: list[str]) -> dict[str, Any]:
+    """Per framework: how often the interpreter read what the simulated person meant (simulation
+    only: each session's oracle.jsonl against its records, joined by protocol position)."""
+    pairs: dict[str, list[tuple[dict[str, Any], dict[str, Any]]]] = {fw: [] for fw in frameworks}
+    for planned in plan:
+        run_dir = _session_dir(study_dir, planned)
+        if not (run_dir / "oracle.jsonl").exists():
+            continue
+        meant = {}  # position → the last attempt's intent (a re-prompt's words are the ones heard)
+        for line in read_jsonl(run_dir / "oracle.jsonl", check=check_oracle):
+            meant[line["label"].split("/R")[0]] = line["intended"]
+        for r in read_interactions(run_dir / "interactions.jsonl"):
+            intended = meant.get(f"L{r.lap}/T{r.task_index}/I{r.iteration}")
+            if intended is not None:
+                pairs[planned.framework].append((intended, r.interpretation.to_dict()))
+    return {fw: intent_agreement(p) for fw, p in pairs.items()}
 
 
 def _optimum(plan: Sequence[PlannedSession], configs: Sequence[DictConfig], fw: str) -> dict:

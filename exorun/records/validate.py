@@ -292,13 +292,42 @@ def check_episode(entry: dict[str, Any]) -> list[Problem]:
 
 
 def check_oracle(line: dict[str, Any]) -> list[Problem]:
-    """A line of a study's `oracle.jsonl`: the record it scores and the Likert points it lost (>= 0)."""
+    """A line of an `oracle.jsonl` (simulation only): a study's, scoring a record with the Likert
+    points it lost (>= 0); or a session's, one per utterance with what the simulated person meant."""
+    if "record_id" not in line and "label" in line:
+        return _check_utterance_oracle(line)
     problems = []
     if not isinstance(line.get("record_id"), str) or not line["record_id"]:
         problems.append(Problem("record_id", f"{line.get('record_id')!r} is not a record id (a non-empty string)"))
     regret = line.get("regret")
     if isinstance(regret, bool) or not isinstance(regret, int | float) or regret < 0:
         problems.append(Problem("regret", f"{regret!r} is not a number >= 0"))
+    return problems
+
+
+_INTENDED = {
+    "parameter": ("scale", "delay", "both", "none"),
+    "direction": ("increase", "decrease", "none"),
+    "intensity": ("small", "medium", "large", "none"),
+}
+
+
+def _check_utterance_oracle(line: dict[str, Any]) -> list[Problem]:
+    problems = []
+    if not isinstance(line.get("label"), str) or not line["label"]:
+        problems.append(Problem("label", f"{line.get('label')!r} is not a protocol position"))
+    for key in ("lap", "task_index", "iteration", "episode"):
+        value = line.get(key)
+        if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+            problems.append(Problem(key, f"{value!r} is not a whole number >= 0"))
+    if not isinstance(line.get("task"), str):
+        problems.append(Problem("task", f"{line.get('task')!r} is not a task name"))
+    intended = line.get("intended")
+    if not isinstance(intended, dict):
+        return [*problems, Problem("intended", f"{intended!r} is not an object")]
+    for key, allowed in _INTENDED.items():
+        if intended.get(key) not in allowed:
+            problems.append(Problem(f"intended.{key}", f"{intended.get(key)!r} is not one of {', '.join(allowed)}"))
     return problems
 
 

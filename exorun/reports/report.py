@@ -6,6 +6,7 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 from exorun.metrics.labels import METRICS, long
+from exorun.reports.table import fmt
 
 ROWS = tuple(
     (key, long(key), pattern, 100 if METRICS[key].rate else 1)
@@ -122,8 +123,34 @@ def render_report(summary: Mapping[str, Any], meta: Mapping[str, Any], figures: 
         framework = name.rsplit("_lap", 2)[0]  # "<framework>_lap<N>_minus_lap1": f2_loop keeps its name
         lines.append(f"| {framework.upper()} | " + " | ".join(cells) + " |")
     lines += ["", _controls_line(fws)]
+    lines += _intent_section(summary.get("interpreter_vs_intent") or {})
     lines += ["", "## Figures", ""] + [f"![{f}]({f})" for f in figures] + [""]
     return "\n".join(lines)
+
+
+def _intent_section(agreement: Mapping[str, Any]) -> list[str]:
+    """The interpreter against what the simulated person meant (their oracle), per framework."""
+    rows = {fw: a for fw, a in agreement.items() if a.get("utterances")}
+    if not rows:
+        return []
+    lines = [
+        "",
+        "## The interpreter against what the person meant",
+        "",
+        "Share of utterances whose interpretation names the parameter and direction the simulated "
+        "person meant (simulation only: their oracle file, read after the fact).",
+        "",
+        "| framework | utterances | parameter | direction | parameter + direction | scale | delay | both | none |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for fw, a in rows.items():
+        by = a["intent_accuracy_by_parameter"]
+        cells = [fmt(a[k], "{:.0%}") for k in ("parameter_accuracy", "direction_accuracy", "intent_accuracy")]
+        cells += [
+            fmt(by[p], "{:.0%}") + f" ({a['utterances_by_parameter'][p]})" for p in ("scale", "delay", "both", "none")
+        ]
+        lines.append(f"| {fw.upper()} | {a['utterances']} | " + " | ".join(cells) + " |")
+    return lines
 
 
 NO_LEARNING = ("f1", "random_mask")  # frameworks that cannot learn: their lap trends need no learning

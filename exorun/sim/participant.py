@@ -1,48 +1,48 @@
-"""The simulated participant: hidden preferences, a perceptual rating model,
-natural varied speech. Everything it knows stays inside; the runner gets text and ratings.
+"""The simulated participant: a person with hidden preferences who feels the assistance, rates
+it and talks about it. Everything it knows stays inside; the runner gets words and ratings.
+
+Three models make it up, each in its own module and configured under `user`:
+- feeling and rating (`exorun.sim.rating`, `user.perception`): JNDs, asymmetric dislike,
+  contrast with the previous setting, rater noise and lapses, fatigue, day-to-day drift;
+- meaning (`exorun.sim.intent`, `user.speech`): which parameter it talks about and which way,
+  with salience, vagueness, misattribution and wrong timing direction;
+- words (`exorun.sim.speech`): a compositional grammar with its own lexicon.
+
+On `hardware=mock` the person feels the torque the simulated motors actually delivered
+(`exorun.sim.felt`, read off the simulated world), so a clamp or a ramp changes the rating; on
+`hardware=sim` (no torque) they feel the applied setting.
+
+It keeps its memory in `<run dir>/oracle.jsonl` (simulation only, never read by the system
+under test): one line per utterance with what it meant and its hidden state. A resumed
+session's participant reads it back, so it speaks and rates exactly as an uninterrupted one.
 """
 
 from __future__ import annotations
 
-import math
-from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+import re
+from collections.abc import Mapping
+from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from exorun.perception.asr import Utterance
+from exorun.records.jsonl import JsonlWriter, read_jsonl
 from exorun.session.ports import BaseParticipant
+from exorun.sim.intent import SpeechSettings, choose_intent
+from exorun.sim.rating import (
+    PerceptionSettings,
+    comfort,
+    felt_loss,
+    latent_rating,
+    sample_rating,
+    session_preference,
+)
+from exorun.sim.speech import Grammar
 from exorun.sim.world import SimWorld
 from exorun.types import Params, keyed_rng
 
-
-@dataclass(frozen=True)
-class Perception:
-    """Likert points lost per unit of error; delay is harder to feel than scale."""
-
-    scale_weight_per_pct: float
-    delay_weight_per_s: float
-    noise_sd: float
-
-
-@dataclass(frozen=True)
-class SpeechStyle:
-    scale_salience: float  # how much more readily scale errors are talked about
-    p_both: float
-    p_ambiguous: float
-    p_wrong_delay_direction: float
-    small_error_points: float = 1.2  # below this perceived error, the person says "a bit"
-
-
-@dataclass(frozen=True)
-class PhraseBank:
-    """Utterance templates: phrases[topic][direction] and modifiers for small/large errors."""
-
-    phrases: Mapping[str, Mapping[str, Sequence[str]]]
-    ambiguous: Sequence[str]
-    small: Sequence[str]
-    large: Sequence[str]
+LABEL = re.compile(r"L(\d+)/T(\d+)(?:/I(\d+))?")
+# A comfort change smaller than this is "about the same" when the person compares settings.
+SAME_COMFORT = 0.5
 
 
 class SimulatedParticipant(BaseParticipant):
@@ -54,37 +54,62 @@ class SimulatedParticipant(BaseParticipant):
         self,
         participant_id: str,
         preferences: Mapping[str, Params],
-        perception: Perception,
-        speech: SpeechStyle,
-        phrases: PhraseBank,
+        perception: PerceptionSettings,
+        speech: SpeechSettings,
+        grammar: Grammar,
         world: SimWorld,
         patience_iterations: int,
+        *,
+        session_key: str = "",
+        tasks_per_lap: int = 5,
         satisfied_likert: int = 5,
         voice: Any = None,
+        oracle_path: Path | None = None,
     ):
         self.id = participant_id
         self._preferences = dict(preferences)
         self._perception = perception
         self._speech = speech
-        self._phrases = phrases
+        self._grammar = grammar
         self._world = world
         self.patience_iterations = patience_iterations
         self._satisfied = satisfied_likert
+        self._tasks_per_lap = tasks_per_lap
         self._task = "level_ground_walking"
         self.voice = voice  # an EspeakVoice: utterances become audio for the real ASR
+        # Today's preferences: the stable ones shifted by one draw for this session (drift).
+        self._today = {
+            task: session_preference(pref, keyed_rng(world.seed, "drift", session_key), perception)
+            for task, pref in self._preferences.items()
+        }
+        self._oracle_path = oracle_path
+        self._memory: dict[str, dict[str, Any]] = {}  # label → the oracle line written for it
+        if oracle_path is not None and oracle_path.exists():
+            self._memory = {line["label"]: line for line in read_jsonl(oracle_path)}
+        self._oracle = JsonlWriter(oracle_path) if oracle_path is not None else None
+        self._felt_mark = -1
 
     # -- what the operator does -------------------------------------------------------
     def begin_task(self, task: str, environment: str) -> None:
         self._task = task
         self._world.enter(task, environment)
+        self._felt_mark = self._board_count()  # the task's first walk is felt from here on
 
     # -- what the person gives ----------------------------------------------------------
     def wants_episode(self, current: Params, label: str) -> bool:
         """Starts an episode when the carried-over setting does not feel satisfying."""
-        return self._feel(current, keyed_rng(self._world.seed, "initiate", label)) < self._satisfied
+        rng = keyed_rng(self._world.seed, "initiate", label)
+        felt = self._felt(current)
+        latent = latent_rating(self._comfort(felt, label), None, self._perception)
+        return sample_rating(latent, rng, self._perception) < self._satisfied
 
     def rate(self, current: Params, label: str) -> int:
-        return self._feel(current, keyed_rng(self._world.seed, "rate", label))
+        """The setting just walked, against the one walked before it (contrast)."""
+        felt = self._felt(current)
+        before = self._memory.get(label, {}).get("walked")
+        comfort_before = None if before is None else self._comfort(Params.from_dict(before), label)
+        latent = latent_rating(self._comfort(felt, label), comfort_before, self._perception)
+        return sample_rating(latent, keyed_rng(self._world.seed, "rate", label), self._perception)
 
     def utter(self, current: Params, label: str) -> Utterance:
         """What the person says, as audio when they have a voice (the system hears only that)."""
@@ -94,45 +119,105 @@ class SimulatedParticipant(BaseParticipant):
         return Utterance(audio=self.voice.synthesize(text), intended_text=text)
 
     def speak(self, current: Params, label: str) -> str:
+        """The words for the setting `current` just walked; the meaning goes to the oracle."""
         rng = keyed_rng(self._world.seed, "speak", label)
-        pref = self._preferences[self._task]
-        ds = pref.scale_pct - current.scale_pct
-        dd = pref.delay_s - current.delay_s
-        es = self._perception.scale_weight_per_pct * abs(ds)
-        ed = self._perception.delay_weight_per_s * abs(dd)
-        style = self._speech
-        if rng.random() < style.p_ambiguous:
-            return str(rng.choice(self._phrases.ambiguous))
-        delay_dir = "increase" if dd > 0 else "decrease"
-        if rng.random() < style.p_wrong_delay_direction:
-            delay_dir = "decrease" if delay_dir == "increase" else "increase"
-        scale_dir = "increase" if ds > 0 else "decrease"
-        if es > 1.0 and ed > 1.0 and scale_dir == delay_dir and rng.random() < style.p_both:
-            return self._phrase(rng, "both", scale_dir, max(es, ed))
-        w_scale = style.scale_salience * es + 1e-3
-        w_delay = ed + 1e-3
-        if rng.random() < w_scale / (w_scale + w_delay):
-            return self._phrase(rng, "scale", scale_dir, es)
-        return self._phrase(rng, "delay", delay_dir, ed)
+        preferred = self._today[self._task]
+        loss = felt_loss(current, preferred, self._perception)
+        meant = choose_intent(loss, current, preferred, rng, self._speech)
+        comparison = self._comparison(current, label)
+        style = self._speech.style()
+        mention = self._task if rng.random() < style.p_task_mention else None
+        text = self._grammar.say(meant.intent, rng, style=style, task=mention, comparison=comparison)
+        self._felt_mark = self._board_count()  # the trial walk that follows is felt from here on
+        self._remember(
+            label,
+            {
+                "label": label,
+                **_position(label),
+                "task": self._task,
+                "episode": self._episode_of(label),
+                "intended": meant.intent.to_dict(),
+                "attribution": meant.attribution,
+                "text": text,
+                "walked": current.to_dict(),
+                "hidden": {
+                    "preferred": preferred.to_dict(),
+                    "scale_loss": round(loss.scale_loss, 4),
+                    "delay_loss": round(loss.delay_loss, 4),
+                    "perceived_scale_loss": round(meant.perceived_scale_loss, 4),
+                    "perceived_delay_loss": round(meant.perceived_delay_loss, 4),
+                    "comparison": comparison,
+                },
+            },
+        )
+        return text
+
+    def finish(self, session_id: str) -> dict[str, Any] | None:
+        if self._oracle is not None:
+            self._oracle.close()
+        return None
 
     # -- hidden model ---------------------------------------------------------------------
-    def _feel(self, current: Params, rng: np.random.Generator) -> int:
-        pref = self._preferences[self._task]
-        p = self._perception
-        loss = p.scale_weight_per_pct * abs(pref.scale_pct - current.scale_pct)
-        loss += p.delay_weight_per_s * abs(pref.delay_s - current.delay_s)
-        raw = 7.0 - loss + rng.normal(0.0, p.noise_sd)
-        return int(min(7, max(1, math.floor(raw + 0.5))))
+    def _comfort(self, felt: Params, label: str) -> float:
+        return comfort(
+            felt_loss(felt, self._today[self._task], self._perception).total, self._walked(label), self._perception
+        )
 
-    def _phrase(self, rng: np.random.Generator, topic: str, direction: str, error: float) -> str:
-        text = str(rng.choice(self._phrases.phrases[topic][direction]))
-        amount = self._phrases.small if error < self._speech.small_error_points else self._phrases.large
-        return text.replace("{amount}", str(rng.choice(amount))).replace("  ", " ").strip()
+    def _walked(self, label: str) -> int:
+        """Trials walked this session before `label`: tasks so far, plus this episode's iterations."""
+        lap, task_index, iteration = _parse(label)
+        return (lap - 1) * self._tasks_per_lap + task_index + max(0, iteration - 1)
+
+    def _comparison(self, current: Params, label: str) -> str | None:
+        """How `current` felt against the setting walked before it in this episode, if any."""
+        lap, task_index, iteration = _parse(label)
+        previous = self._memory.get(f"L{lap}/T{task_index}/I{iteration - 1}") if iteration > 1 else None
+        if previous is None:
+            return None
+        delta = self._comfort(current, label) - self._comfort(Params.from_dict(previous["walked"]), label)
+        if abs(delta) < SAME_COMFORT:
+            return "same"
+        return "better" if delta > 0 else "worse"
+
+    def _episode_of(self, label: str) -> int:
+        """Episodes so far, this one included: one per (lap, task) the person spoke in."""
+        lap, task_index, _ = _parse(label)
+        tasks = {(line["lap"], line["task_index"]) for line in self._memory.values()} | {(lap, task_index)}
+        return sum(1 for t in tasks if t <= (lap, task_index))
+
+    def _remember(self, label: str, line: dict[str, Any]) -> None:
+        """Written before the words are returned; a label already written (the kill came after it)
+        is the same line again, so it is not written twice."""
+        if label not in self._memory and self._oracle is not None:
+            self._oracle.append(line)
+        self._memory[label] = line
+
+    # -- the assistance actually delivered ------------------------------------------------
+    def _board_count(self) -> int:
+        board = getattr(self._world, "felt", None)  # TODO(felt): attribute once the world has it
+        return -1 if board is None else board.count()
+
+    def _felt(self, applied: Params) -> Params:
+        """The setting as felt: what the simulated motors delivered since the last utterance, or
+        the applied setting where nothing measured it (`hardware=sim`)."""
+        board = getattr(self._world, "felt", None)  # TODO(felt): attribute once the world has it
+        if board is None:
+            return applied
+        delivered = board.since(self._felt_mark)
+        return applied if delivered is None else Params(delivered.scale_pct, delivered.delay_s)
 
     def regret(self, task: str, params: Params) -> float:
-        """Simulation-only, after the fact: Likert points lost against the hidden optimum."""
-        pref = self._preferences[task]
-        p = self._perception
-        return p.scale_weight_per_pct * abs(pref.scale_pct - params.scale_pct) + (
-            p.delay_weight_per_s * abs(pref.delay_s - params.delay_s)
-        )
+        """Simulation-only, after the fact: Likert points lost against the session's hidden optimum."""
+        return felt_loss(params, self._today[task], self._perception).total
+
+
+def _parse(label: str) -> tuple[int, int, int]:
+    m = LABEL.match(label)
+    if m is None:
+        raise ValueError(f"not a protocol position: {label!r}")
+    return int(m[1]), int(m[2]), int(m[3] or 0)
+
+
+def _position(label: str) -> dict[str, int]:
+    lap, task_index, iteration = _parse(label)
+    return {"lap": lap, "task_index": task_index, "iteration": iteration}
