@@ -30,7 +30,8 @@ QUICK = (
     "session.imu_capture_s=1",
     "hardware.safety.ramp_s=1.5",
 )
-MOCK = ("tracking=none", "hardware=mock", "track.laps=1", "ui.progress=false", *QUICK)
+# seed 2: a run whose episodes end satisfied and unsatisfied, with open episodes to kill inside.
+MOCK = ("tracking=none", "hardware=mock", "track.laps=1", "ui.progress=false", "seed=2", *QUICK)
 VOLATILE = ("timestamp", "session_id", "record_id", "latency_s")
 
 
@@ -84,11 +85,11 @@ def ref(tmp_path_factory) -> Path:
 def test_sigkilled_mock_session_resumes_exactly(ref, tmp_path):
     records = read_jsonl(ref / "interactions.jsonl")
     ends = [n for n, r in enumerate(records, 1) if r["episode_end"] is not None]
-    last_episode_start = next(n for n, r in enumerate(records, 1) if r["episode"] == records[-1]["episode"])
+    open_at = [(n, r["iteration"]) for n, r in enumerate(records, 1) if r["episode_end"] is None]
     kills = {
         "episode_end": ends[0],  # its task not yet done: the session must move on, device where it was
-        "mid_episode": ends[1] + 2,  # the third episode's second record, two tasks walked since the start
-        "first_iteration": last_episode_start,  # the last episode, right after its first record
+        "mid_episode": next(n for n, it in open_at if it == 2),  # an episode's second record, more to come
+        "first_iteration": [n for n, it in open_at if it == 1][-1],  # an episode, right after its first record
     }
     at = {name: records[n - 1] for name, n in kills.items()}  # the last record each killed run keeps
     assert at["episode_end"]["task_index"] < records[-1]["task_index"], "the run changed; pick other points"

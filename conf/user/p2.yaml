@@ -3,7 +3,7 @@
 id: p2
 kind: simulated
 description: low assistance, longer delay
-patience_iterations: 6
+patience_iterations: 3          # gives up on an episode after this many tries (calibrated)
 body:
   resting_tilt_deg: -2.0
   task_lean_deg:
@@ -22,21 +22,21 @@ preferences:
   stair_descent: {scale_pct: 5.0, delay_s: 0.25}
 perception:                     # how this person feels and rates a setting (exorun.sim.rating)
   scale_weight_per_pct: 0.45   # Likert lost per % beyond the JND
-  delay_weight_per_s: 14.0     # Likert lost per s beyond the JND: timing is harder to feel
+  delay_weight_per_s: 14.0     # Likert lost per s beyond the JND: a tenth of its range costs 0.4 points, scale's 1.35
   scale_jnd_pct: 1.5            # scale errors under this go unnoticed
-  delay_jnd_s: 0.04             # delay errors under this go unnoticed (much wider: ch. 6)
+  delay_jnd_s: 0.02             # delay errors under this go unnoticed (calibrated)
   too_strong_factor: 1.3        # too strong is disliked more than too weak
   too_late_factor: 1.0          # too late vs too early
-  contrast_gain: 0.3            # a setting is rated partly against the one walked before it
-  noise_sd: 0.6                # rater noise (Likert points)
+  contrast_gain: 0.1            # a setting is rated partly against the one walked before it
+  noise_sd: 0.7                # rater noise (Likert points)
   lapse_rate: 0.04              # ratings unrelated to the setting (uniform 1–7)
   fatigue_per_trial: 0.015      # comfort lost per trial walked in the session
   drift_scale_sd_pct: 1.5       # day-to-day variation of the preferred scale (per session)
   drift_delay_sd_s: 0.015       # day-to-day variation of the preferred delay (per session)
 speech:                         # how they turn it into words (exorun.sim.intent, exorun.sim.speech)
-  scale_salience: 1.5          # scale errors come to mind more readily than timing ones
+  scale_salience: 0.25         # per point of felt loss, scale comes to mind this much as timing (calibrated: scale errors cost more points, so < 1 gives the thesis's mix)
   perceive_sd: 0.4              # noise on each felt loss when deciding what to say
-  p_both: 0.3                  # name both when both are felt the same way
+  p_both: 0.5                  # name both when both are felt the same way
   p_vague: 0.03                 # "it just feels off"
   p_misattribution: 0.08        # blame the parameter that is not the problem (thesis user 3)
   p_wrong_delay_direction: 0.12 # ask for later when earlier is wanted, or the reverse

@@ -118,7 +118,14 @@ def build_mock(cfg: DictConfig, world: SimWorld, run_dir: Path, controller: Assi
     interface = "virtual" if h.can.channel else "loopback"
     channel = str(h.can.channel or virtual_channel())
     rig = MockRig(
-        world, motor_specs(h), motor_ranges(cfg.motor), float(h.rate_hz), float(h.mass_kg), channel, interface=interface
+        world,
+        motor_specs(h),
+        motor_ranges(cfg.motor),
+        float(h.rate_hz),
+        float(h.mass_kg),
+        channel,
+        interface=interface,
+        controller=controller,  # what the wearer feels is measured against its estimate (world.felt)
     )
     try:
         device = build_exo(cfg, run_dir, controller, bus=rig.device_bus, imu=rig.imu, before_collect=rig.step)

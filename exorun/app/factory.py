@@ -21,6 +21,7 @@ from exorun.interpret.base import Interpreter
 from exorun.records.store import ParticipantStore
 from exorun.session.session import Components, SessionSpec, TaskSpec
 from exorun.settings import Wiring
+from exorun.sim.felt import attach_felt
 from exorun.sim.intent import SpeechSettings
 from exorun.sim.participant import SimulatedParticipant
 from exorun.sim.rating import PerceptionSettings
@@ -197,6 +198,10 @@ def resolve_uri(uri: str, launch_dir: Path) -> str:
 
 def build_components(cfg: DictConfig, run_dir: Path, launch_dir: Path, parent_tracker: Any = None) -> Components:
     world = build_world(cfg) if needs_world(cfg) else None
+    if world is not None and cfg.hardware.kind == "mock":
+        # The person feels the torque the simulated motors deliver: a board on the world, made before
+        # the device so the loop process gets it with the world (exorun.sim.felt).
+        attach_felt(world)
     parts = wiring(cfg, world)
     speech = settings(cfg, "asr")
     store_root = Path(cfg.store.dir) if cfg.store.dir else run_dir / "participants"

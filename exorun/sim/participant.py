@@ -19,6 +19,7 @@ session's participant reads it back, so it speaks and rates exactly as an uninte
 
 from __future__ import annotations
 
+import math
 import re
 from collections.abc import Mapping
 from pathlib import Path
@@ -87,13 +88,13 @@ class SimulatedParticipant(BaseParticipant):
         if oracle_path is not None and oracle_path.exists():
             self._memory = {line["label"]: line for line in read_jsonl(oracle_path)}
         self._oracle = JsonlWriter(oracle_path) if oracle_path is not None else None
-        self._felt_mark = -1
+        self._felt_mark = -math.inf  # the rig's clock when the walk being felt began
 
     # -- what the operator does -------------------------------------------------------
     def begin_task(self, task: str, environment: str) -> None:
         self._task = task
         self._world.enter(task, environment)
-        self._felt_mark = self._board_count()  # the task's first walk is felt from here on
+        self._felt_mark = self._felt_clock()  # the task's first walk is felt from here on
 
     # -- what the person gives ----------------------------------------------------------
     def wants_episode(self, current: Params, label: str) -> bool:
@@ -122,13 +123,14 @@ class SimulatedParticipant(BaseParticipant):
         """The words for the setting `current` just walked; the meaning goes to the oracle."""
         rng = keyed_rng(self._world.seed, "speak", label)
         preferred = self._today[self._task]
-        loss = felt_loss(current, preferred, self._perception)
-        meant = choose_intent(loss, current, preferred, rng, self._speech)
+        felt = self._felt(current)  # the setting as the trial walk just now delivered it
+        loss = felt_loss(felt, preferred, self._perception)
+        meant = choose_intent(loss, felt, preferred, rng, self._speech)
         comparison = self._comparison(current, label)
         style = self._speech.style()
         mention = self._task if rng.random() < style.p_task_mention else None
         text = self._grammar.say(meant.intent, rng, style=style, task=mention, comparison=comparison)
-        self._felt_mark = self._board_count()  # the trial walk that follows is felt from here on
+        self._felt_mark = self._felt_clock()  # the trial walk that follows is felt from here on
         self._remember(
             label,
             {
@@ -140,6 +142,7 @@ class SimulatedParticipant(BaseParticipant):
                 "attribution": meant.attribution,
                 "text": text,
                 "walked": current.to_dict(),
+                "felt": felt.to_dict(),
                 "hidden": {
                     "preferred": preferred.to_dict(),
                     "scale_loss": round(loss.scale_loss, 4),
@@ -193,17 +196,17 @@ class SimulatedParticipant(BaseParticipant):
         self._memory[label] = line
 
     # -- the assistance actually delivered ------------------------------------------------
-    def _board_count(self) -> int:
-        board = getattr(self._world, "felt", None)  # TODO(felt): attribute once the world has it
-        return -1 if board is None else board.count()
+    def _felt_clock(self) -> float:
+        board = self._world.felt
+        return -math.inf if board is None else board.clock_s()
 
     def _felt(self, applied: Params) -> Params:
         """The setting as felt: what the simulated motors delivered since the last utterance, or
         the applied setting where nothing measured it (`hardware=sim`)."""
-        board = getattr(self._world, "felt", None)  # TODO(felt): attribute once the world has it
+        board = self._world.felt
         if board is None:
             return applied
-        delivered = board.since(self._felt_mark)
+        delivered = board.walked_since(self._felt_mark)
         return applied if delivered is None else Params(delivered.scale_pct, delivered.delay_s)
 
     def regret(self, task: str, params: Params) -> float:

@@ -6,6 +6,10 @@ and the simulated wearer's gait (`GaitImuReader`), whose hip the motors move wit
 calls `MockRig.step` between sending its commands and collecting the replies (its
 `before_collect` hook), in accelerated simulated time.
 
+When the world carries a `FeltBoard` (`exorun.sim.felt`), the rig also measures the assistance
+the wearer feels, stride by stride, against the device's controller's own moment estimate, and
+publishes it there for the simulated participant.
+
 `MockExo` is the session's device: the real one by delegation, plus the simulated wearer's
 gait walked so far, which decides where the gait stream stands, so a resumed session replays it.
 """
@@ -15,7 +19,7 @@ from __future__ import annotations
 import uuid
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import can
 
@@ -25,10 +29,18 @@ from exorun.hardware.loopback import LoopbackBus
 from exorun.hardware.mit_codec import MotorRanges
 from exorun.hardware.motor import MotorSpec
 from exorun.interpret.schema import TASKS
+from exorun.sim.felt import FeltMeter
 from exorun.sim.gait_imu import GaitImuReader
 from exorun.sim.motors import MotorBank, SimulatedAK80
-from exorun.sim.world import SimWorld
+from exorun.sim.world import Scene, SimWorld
 from exorun.types import ImuWindow, Params
+
+if TYPE_CHECKING:
+    from exorun.control.loop import AssistController
+
+
+# The felt meter, the controller whose estimate it compares with, and (motor, sign) right and left.
+_FeltSources = tuple[FeltMeter, "AssistController", SimulatedAK80, float, SimulatedAK80, float]
 
 
 def virtual_channel(prefix: str = "exorun") -> str:
@@ -44,7 +56,10 @@ class MockRig:
     (the device and the rig run in one thread of one process, which the loopback requires).
     `interface="virtual"`: python-can's virtual bus on `channel`, as before (every frame deep-
     copied per receiver); `device_bus` then opens the device's end on first use, or the device
-    opens its own on the same channel."""
+    opens its own on the same channel.
+
+    `controller`: the device's, whose moment estimate is the reference of what the wearer feels;
+    needed (and read) only when the world carries a `FeltBoard`."""
 
     def __init__(
         self,
@@ -55,7 +70,10 @@ class MockRig:
         mass_kg: float,
         channel: str,
         interface: Literal["virtual", "loopback"] = "virtual",
+        controller: AssistController | None = None,
     ):
+        if world.felt is not None and (controller is None or sorted(s.side for s in specs) != ["left", "right"]):
+            raise ValueError("the felt assistance is measured against the device's controller, on both legs")
         self.specs = list(specs)
         self.rate_hz = rate_hz
         self.channel = channel
@@ -73,6 +91,15 @@ class MockRig:
         self._dt = 1.0 / rate_hz
         # Per motor: its sign and whether it follows the right hip (resolved once, not per tick).
         self._drive = [(m, spec.sign, spec.side == "right") for m, spec in zip(self.motors, self.specs, strict=True)]
+        # What the wearer feels (only when the world carries a board): the meter, the controller
+        # whose estimate is its reference, and (motor, sign) per side, resolved once.
+        self.felt: FeltMeter | None = None
+        self._feel_from: _FeltSources | None = None
+        if world.felt is not None and controller is not None:  # (checked above)
+            side = {spec.side: (m, spec.sign) for m, spec in zip(self.motors, self.specs, strict=True)}
+            self.felt = FeltMeter(world.felt)
+            self._feel_from = (self.felt, controller, *side["right"], *side["left"])
+        self._scene: Scene | None = None  # the scene the felt strides under way were walked in
 
     @property
     def device_bus(self) -> can.BusABC:
@@ -88,7 +115,7 @@ class MockRig:
 
     def step(self, now_s: float) -> None:
         """Simulated physics between a command and its reply: the motors read the bus, answer,
-        and move with the wearer's hip."""
+        and move with the wearer's hip; with a board, the torque they delivered is felt."""
         angle_r, angle_l, velocity_r, velocity_l = self.imu.hip_sample()
         dt = self._dt
         self.bank.poll(now_s)
@@ -97,6 +124,20 @@ class MockRig:
                 m.step(dt, now_s, sign * angle_r, sign * velocity_r)
             else:
                 m.step(dt, now_s, sign * angle_l, sign * velocity_l)
+        if self._feel_from is not None:
+            self._feel(self._feel_from, now_s, velocity_r, velocity_l)
+
+    def _feel(self, sources: _FeltSources, now_s: float, velocity_r: float, velocity_l: float) -> None:
+        """The torque each motor delivered this tick (hip frame) beside the controller's estimate."""
+        felt, controller, right, sign_r, left, sign_l = sources
+        scene = self.imu.world.scene
+        if scene is not self._scene:  # a new task: the gait jumps, and the strides under way are void
+            self._scene = scene
+            felt.restart()
+        reference_r, reference_l = controller.tau_bio.tolist()  # (right, left), as the controller orders them
+        felt.sample(
+            now_s, velocity_r, velocity_l, sign_r * right.torque_nm, sign_l * left.torque_nm, reference_r, reference_l
+        )
 
     def close(self) -> None:
         self.bus.shutdown()

@@ -1,16 +1,21 @@
 """The simulated physical world: where the participant walks and how their trunk tilts.
 
 Only the simulated device (IMU) and simulated camera read it, the way a real IMU and
-camera read a real body and scene. The system under test never sees it.
+camera read a real body and scene. The system under test never sees it. On `hardware=mock` it
+also carries the assistance the wearer's body receives (`felt`, `exorun.sim.felt`).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from exorun.types import ImuWindow, keyed_rng
+
+if TYPE_CHECKING:
+    from exorun.sim.felt import FeltBoard
 
 GRAVITY_MPS2 = 9.80665
 
@@ -38,6 +43,10 @@ class SimWorld:
     body: Body
     seed: int
     scene: Scene = field(default_factory=Scene)
+    # The torque the simulated motors deliver to the body, as the wearer feels it: written by the
+    # mock rig (in the loop process: this world's pickled copy shares the board), read by the
+    # simulated participant. None where nothing measures it (`hardware=sim`).
+    felt: FeltBoard | None = None
 
     def enter(self, task: str, environment: str) -> None:
         self.scene = Scene(task=task, environment=environment)
