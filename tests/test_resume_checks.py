@@ -24,8 +24,9 @@ from exorun.records.validate import JSONL_CHECKS, check_device_checkpoint, check
 from tests.conftest import exorun_cmd
 from tests.test_integrity import doctor_cmd
 
-KILL_AT = 3  # records the killed run keeps: the first episode is still going (its context is reused)
-COMMON = ("tracking=none", "track.laps=1", "ui.progress=false")
+KILL_AT = 2  # records the killed run keeps: the first episode is still going (its context is reused)
+# seed 2: the first episode takes three iterations on both paths, so a kill after two is inside it.
+COMMON = ("tracking=none", "track.laps=1", "ui.progress=false", "seed=2")
 # Short walks (as in test_resume_device): a killed mock run is a few seconds of CPU.
 MOCK = (
     "hardware=mock",
@@ -265,7 +266,7 @@ def test_the_real_device_restores_its_own_part_without_the_gait(fresh_mock, mock
 def _edit_config(run: Path, user: str = "p2", seed: int = 7) -> None:
     path = run / "config.yaml"
     text = path.read_text()
-    edited = text.replace("\nseed: 0\n", f"\nseed: {seed}\n").replace("user:\n  id: p1\n", f"user:\n  id: {user}\n")
+    edited = text.replace("\nseed: 2\n", f"\nseed: {seed}\n").replace("user:\n  id: p1\n", f"user:\n  id: {user}\n")
     assert edited.count(f"seed: {seed}") == 1 and f"id: {user}" in edited, "config.yaml layout changed"
     path.write_text(edited)
 
@@ -293,7 +294,7 @@ def test_an_edited_config_is_refused_with_hydras_identical_copy(sim_run, tmp_pat
     proc = _run(tmp_path, "resume=run")
     assert proc.returncode == 0, proc.stderr
     records = read_jsonl(run / "interactions.jsonl")
-    assert len(records) > KILL_AT and {(r["participant"], r["seed"]) for r in records} == {("p1", 0)}
+    assert len(records) > KILL_AT and {(r["participant"], r["seed"]) for r in records} == {("p1", 2)}
 
 
 def test_an_edited_config_without_an_identical_copy_says_restore_the_original(mock_run, tmp_path):

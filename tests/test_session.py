@@ -75,7 +75,7 @@ def test_records_schema_and_loop_rules(make_cfg, run_session):
 
 
 def test_direction_masks_what_the_bandit_picks(make_cfg, run_session):
-    result, _ = run_session(make_cfg("user=p1", "seed=1", "bandit.mask=strict"))
+    result, _ = run_session(make_cfg("user=p1", "seed=2", "bandit.mask=strict"))
     checked = {"more scale": 0, "less delay": 0}
     for r in result.records:
         i = r.interpretation

@@ -198,3 +198,32 @@ def test_each_session_is_another_day(make_cfg):
     assert f1._today != f3._today and f3._today == again._today
     stable = cfg.user.preferences.level_ground_walking
     assert f3._today["level_ground_walking"] != Params(stable.scale_pct, stable.delay_s)
+
+
+def test_on_the_device_path_the_person_rates_what_was_delivered(make_cfg):
+    """With a felt board (hardware=mock) the rating follows the delivered assistance: a setting
+    the motors delivered at the preference rates high even when the applied value was far off (a
+    clamp), and the applied preference rates low when the delivery fell short."""
+    from exorun.sim.felt import Stride, attach_felt, summarize
+
+    p, cfg = _participant(make_cfg, None, "p1", "user.perception.lapse_rate=0.0")
+    board = attach_felt(p._world)
+    pref = cfg.user.preferences.level_ground_walking
+    p.begin_task("level_ground_walking", "indoor")
+
+    def walk(felt_scale_pct: float, t_s: float) -> None:
+        stride = Stride(felt_scale_pct, float(pref.delay_s), 5.0, start_s=t_s)
+        board.tick(t_s + 1.0)
+        board.publish(stride, summarize([stride]))
+
+    labels = [f"L1/T0/I{i}" for i in range(1, 41)]
+    delivered_low, delivered_right = [], []
+    for i, label in enumerate(labels):
+        applied = Params(pref.scale_pct, pref.delay_s)
+        p.speak(applied, label)  # marks the walk's start on the rig's clock
+        walk(pref.scale_pct - 12.0 if i % 2 else pref.scale_pct, 10.0 * i + 5.0)
+        (delivered_low if i % 2 else delivered_right).append(p.rate(applied, label))
+    assert np.mean(delivered_right) - np.mean(delivered_low) > 3.0
+    # Without the board (hardware=sim) the same applied setting is felt as applied.
+    p._world.felt = None
+    assert np.mean([p.rate(Params(pref.scale_pct, pref.delay_s), lab) for lab in labels]) > 5.5

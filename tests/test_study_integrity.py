@@ -29,7 +29,7 @@ from .conftest import CONF, exorun_cmd
 STUDY = ("protocol=pilot", "tracking=none", "track.laps=1")
 # Fields that differ between two runs of the same seeded study: wall-clock time and the ids made from it.
 VOLATILE = ("record_id", "session_id", "timestamp", "latency_s")
-KILL_AFTER = 5  # records: session 00 (p1 · F1, 4 records) finishes, session 01 (p1 · F2, 9) is killed
+KILL_AFTER = 5  # records: session 00 (p1 · F1) finishes, session 01 (p1 · F2) is killed after its fifth
 # What the invocation itself touches in a run directory (Hydra's log, its resume config, the lock).
 NOT_OURS = {"cli.log", ".exorun.lock", ".hydra-resume"}
 
@@ -105,7 +105,8 @@ def test_resume_runs_no_finished_session_again(studies):
     d = studies["dir"]
     # Byte-identical: no record, event or summary was appended to or rewritten.
     assert _snapshot(d / "sessions" / "00_p1_f1") == studies["finished_before"]
-    assert len(read_jsonl(d / "sessions" / "00_p1_f1" / "interactions.jsonl")) == 4
+    finished, reference = (s / "sessions" / "00_p1_f1" / "interactions.jsonl" for s in (d, studies["cwd"] / "reference"))
+    assert len(read_jsonl(finished)) == len(read_jsonl(reference))
 
 
 def test_resume_keeps_the_study_overrides(studies):

@@ -87,7 +87,7 @@ class SimulatedParticipant(BaseParticipant):
         self._memory: dict[str, dict[str, Any]] = {}  # label → the oracle line written for it
         if oracle_path is not None and oracle_path.exists():
             self._memory = {line["label"]: line for line in read_jsonl(oracle_path)}
-        self._oracle = JsonlWriter(oracle_path) if oracle_path is not None else None
+        self._oracle: JsonlWriter | None = None  # opened at the first utterance: a refused session writes nothing
         self._felt_mark = -math.inf  # the rig's clock when the walk being felt began
 
     # -- what the operator does -------------------------------------------------------
@@ -191,7 +191,9 @@ class SimulatedParticipant(BaseParticipant):
     def _remember(self, label: str, line: dict[str, Any]) -> None:
         """Written before the words are returned; a label already written (the kill came after it)
         is the same line again, so it is not written twice."""
-        if label not in self._memory and self._oracle is not None:
+        if label not in self._memory and self._oracle_path is not None:
+            if self._oracle is None:
+                self._oracle = JsonlWriter(self._oracle_path)
             self._oracle.append(line)
         self._memory[label] = line
 
