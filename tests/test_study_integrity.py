@@ -105,8 +105,9 @@ def test_resume_runs_no_finished_session_again(studies):
     d = studies["dir"]
     # Byte-identical: no record, event or summary was appended to or rewritten.
     assert _snapshot(d / "sessions" / "00_p1_f1") == studies["finished_before"]
-    finished, reference = (s / "sessions" / "00_p1_f1" / "interactions.jsonl" for s in (d, studies["cwd"] / "reference"))
-    assert len(read_jsonl(finished)) == len(read_jsonl(reference))
+    reference = studies["cwd"] / "reference"
+    finished, uninterrupted = (s / "sessions" / "00_p1_f1" / "interactions.jsonl" for s in (d, reference))
+    assert len(read_jsonl(finished)) == len(read_jsonl(uninterrupted))
 
 
 def test_resume_keeps_the_study_overrides(studies):
