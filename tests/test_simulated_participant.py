@@ -179,12 +179,15 @@ def test_the_oracle_has_one_line_per_utterance_and_a_resumed_participant_reads_i
     assert all(line["task"] == "ramp_ascent" and line["lap"] == 1 and line["episode"] == 1 for line in lines)
     assert {"parameter", "direction", "intensity"} <= set(lines[0]["intended"])
     assert lines[0]["hidden"]["comparison"] is None and lines[1]["hidden"]["comparison"] is not None
+    rated = p.rate(settings[2], "L1/T1/I3")  # ... and the kill came before the record
     # A resumed session's participant (a new object on the same run directory) continues exactly.
     again, _ = _participant(make_cfg, tmp_path)
     again.begin_task("ramp_ascent", "indoor")
-    assert again.speak(settings[2], "L1/T1/I3") == said[2]  # same comparison with I2, from the oracle
-    assert again.rate(settings[2], "L1/T1/I3") == p.rate(settings[2], "L1/T1/I3")
-    assert len(read_jsonl(tmp_path / "oracle.jsonl")) == 3  # the repeated utterance is not written twice
+    assert again.speak(settings[2], "L1/T1/I3") == said[2]  # the words heard before the kill
+    assert again.rate(settings[2], "L1/T1/I3") == rated
+    lines = read_jsonl(tmp_path / "oracle.jsonl", check=check_oracle)
+    # Nothing written twice: three utterances, one rating.
+    assert [line["event"] for line in lines] == ["utterance"] * 3 + ["rated"]
     again.begin_task("ramp_descent", "indoor")
     again.speak(settings[0], "L1/T2/I1")
     assert read_jsonl(tmp_path / "oracle.jsonl")[-1]["episode"] == 2
@@ -227,3 +230,49 @@ def test_on_the_device_path_the_person_rates_what_was_delivered(make_cfg):
     # Without the board (hardware=sim) the same applied setting is felt as applied.
     p._world.felt = None
     assert np.mean([p.rate(Params(pref.scale_pct, pref.delay_s), lab) for lab in labels]) > 5.5
+
+
+def test_a_resumed_participant_on_the_device_path_speaks_of_the_walk_it_rated(make_cfg, tmp_path):
+    """After a kill the new process has measured no stride yet: the next utterance is about the
+    walk the last rating recorded, exactly as the uninterrupted participant's."""
+    from exorun.sim.felt import Stride, attach_felt, summarize
+
+    def person(run_dir):
+        p, _ = _participant(make_cfg, run_dir)
+        return p, attach_felt(p._world)
+
+    def walk(board, felt_scale_pct, t_s):
+        stride = Stride(felt_scale_pct, 0.05, 5.0, start_s=t_s)
+        board.tick(t_s + 1.0)
+        board.publish(stride, summarize([stride]))
+
+    runs = {}
+    for name in ("uninterrupted", "killed"):
+        p, board = person(tmp_path / name)
+        p.begin_task("level_ground_walking", "indoor")
+        walk(board, 4.0, 1.0)  # the task walk
+        p.speak(Params(15.0, 0.15), "L1/T0/I1")
+        walk(board, 9.0, 3.0)  # the trial walk: the applied 30 % delivered as 9 % (a clamp)
+        p.rate(Params(30.0, 0.15), "L1/T0/I1")
+        if name == "killed":  # a new process: a new board with no strides on it
+            p, board = person(tmp_path / name)
+            p.begin_task("level_ground_walking", "indoor")
+        runs[name] = (p.speak(Params(30.0, 0.15), "L1/T0/I2"), read_jsonl(tmp_path / name / "oracle.jsonl")[-1])
+    (said, line), (said_again, line_again) = runs["uninterrupted"], runs["killed"]
+    assert line["felt"]["scale_pct"] == 9.0 and line_again["felt"] == line["felt"]
+    assert said_again == said and line_again["hidden"]["comparison"] == line["hidden"]["comparison"]
+
+
+def test_a_reprompt_is_about_the_same_walk(make_cfg, tmp_path):
+    from exorun.sim.felt import Stride, attach_felt, summarize
+
+    p, _ = _participant(make_cfg, tmp_path)
+    board = attach_felt(p._world)
+    p.begin_task("level_ground_walking", "indoor")
+    stride = Stride(7.0, 0.05, 5.0, start_s=1.0)
+    board.tick(2.0)
+    board.publish(stride, summarize([stride]))
+    p.speak(Params(20.0, 0.15), "L1/T0/I1")
+    p.speak(Params(20.0, 0.15), "L1/T0/I1/R1")
+    first, again = read_jsonl(tmp_path / "oracle.jsonl")[-2:]
+    assert again["label"] == "L1/T0/I1/R1" and again["felt"] == first["felt"] == {"scale_pct": 7.0, "delay_s": 0.05}

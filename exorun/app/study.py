@@ -374,7 +374,8 @@ def _intent_agreement(study_dir: Path, plan: Sequence[PlannedSession], framework
             continue
         meant = {}  # position → the last attempt's intent (a re-prompt's words are the ones heard)
         for line in read_jsonl(run_dir / "oracle.jsonl", check=check_oracle):
-            meant[line["label"].split("/R")[0]] = line["intended"]
+            if "intended" in line:  # an utterance (rating lines carry what was felt)
+                meant[line["label"].split("/R")[0]] = line["intended"]
         for r in read_interactions(run_dir / "interactions.jsonl"):
             intended = meant.get(f"L{r.lap}/T{r.task_index}/I{r.iteration}")
             if intended is not None:

@@ -294,6 +294,8 @@ def check_episode(entry: dict[str, Any]) -> list[Problem]:
 def check_oracle(line: dict[str, Any]) -> list[Problem]:
     """A line of an `oracle.jsonl` (simulation only): a study's, scoring a record with the Likert
     points it lost (>= 0); or a session's, one per utterance with what the simulated person meant."""
+    if "record_id" not in line and line.get("event") == "rated":
+        return _check_rating_oracle(line)
     if "record_id" not in line and "label" in line:
         return _check_utterance_oracle(line)
     problems = []
@@ -310,6 +312,22 @@ _INTENDED = {
     "direction": ("increase", "decrease", "none"),
     "intensity": ("small", "medium", "large", "none"),
 }
+
+
+def _check_rating_oracle(line: dict[str, Any]) -> list[Problem]:
+    """A rating's line: the walk as the simulated person felt it and the rating given."""
+    problems = []
+    if not isinstance(line.get("label"), str) or not line["label"]:
+        problems.append(Problem("label", f"{line.get('label')!r} is not a protocol position"))
+    likert = line.get("likert")
+    if isinstance(likert, bool) or not isinstance(likert, int) or not 1 <= likert <= 7:
+        problems.append(Problem("likert", f"{likert!r} is not a rating 1–7"))
+    felt = line.get("felt")
+    if not isinstance(felt, dict) or not all(
+        isinstance(felt.get(k), int | float) and not isinstance(felt.get(k), bool) for k in ("scale_pct", "delay_s")
+    ):
+        problems.append(Problem("felt", f"{felt!r} is not a setting {{scale_pct, delay_s}}"))
+    return problems
 
 
 def _check_utterance_oracle(line: dict[str, Any]) -> list[Problem]:

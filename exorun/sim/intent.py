@@ -2,7 +2,7 @@
 much — before any words are chosen (`exorun.sim.speech` turns the intent into words).
 
 People do not report their error exactly. Here the person perceives each part of the loss with
-noise, talks about scale more readily than about timing (salience), names both only now and
+noise, weighs the two felt losses by a salience when choosing what to talk about, names both only now and
 then, sometimes says something vague, sometimes blames the wrong parameter (the thesis's user 3
 asked for later timing when the problem lay elsewhere, and then rated the change 1), and gets
 timing's direction wrong more often than strength's (a push that is late for one step is early
@@ -32,7 +32,7 @@ class SpeechSettings(Settings):
 
     SECTION = "user.speech"
 
-    scale_salience: float = number(0.0, 10.0, open_lo=True)  # scale errors are talked about this much more readily
+    scale_salience: float = number(0.0, 10.0, open_lo=True)  # scale's felt loss weighed against timing's
     perceive_sd: float = number(0.0, 5.0)  # noise (Likert points) on each felt loss when deciding what to say
     p_both: float = probability()  # name both parameters when both are felt and want the same direction
     p_vague: float = probability()  # a request naming no parameter ("it just feels off")

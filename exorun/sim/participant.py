@@ -27,6 +27,7 @@ from typing import Any
 
 from exorun.perception.asr import Utterance
 from exorun.records.jsonl import JsonlWriter, read_jsonl
+from exorun.records.validate import check_oracle
 from exorun.session.ports import BaseParticipant
 from exorun.sim.intent import SpeechSettings, choose_intent
 from exorun.sim.rating import (
@@ -84,9 +85,11 @@ class SimulatedParticipant(BaseParticipant):
             for task, pref in self._preferences.items()
         }
         self._oracle_path = oracle_path
-        self._memory: dict[str, dict[str, Any]] = {}  # label → the oracle line written for it
+        self._memory: dict[str, dict[str, Any]] = {}  # label → the utterance line written for it
+        self._rated: dict[str, dict[str, Any]] = {}  # label → the rating line written for it
         if oracle_path is not None and oracle_path.exists():
-            self._memory = {line["label"]: line for line in read_jsonl(oracle_path)}
+            for line in read_jsonl(oracle_path, check=check_oracle):
+                (self._rated if line.get("event") == "rated" else self._memory)[line["label"]] = line
         self._oracle: JsonlWriter | None = None  # opened at the first utterance: a refused session writes nothing
         self._felt_mark = -math.inf  # the rig's clock when the walk being felt began
 
@@ -107,10 +110,12 @@ class SimulatedParticipant(BaseParticipant):
     def rate(self, current: Params, label: str) -> int:
         """The setting just walked, against the one walked before it (contrast)."""
         felt = self._felt(current)
-        before = self._memory.get(label, {}).get("walked")
+        before = self._memory.get(label, {}).get("felt")
         comfort_before = None if before is None else self._comfort(Params.from_dict(before), label)
         latent = latent_rating(self._comfort(felt, label), comfort_before, self._perception)
-        return sample_rating(latent, keyed_rng(self._world.seed, "rate", label), self._perception)
+        likert = sample_rating(latent, keyed_rng(self._world.seed, "rate", label), self._perception)
+        self._remember_rating(label, {"label": label, "event": "rated", "felt": felt.to_dict(), "likert": likert})
+        return likert
 
     def utter(self, current: Params, label: str) -> Utterance:
         """What the person says, as audio when they have a voice (the system hears only that)."""
@@ -120,21 +125,29 @@ class SimulatedParticipant(BaseParticipant):
         return Utterance(audio=self.voice.synthesize(text), intended_text=text)
 
     def speak(self, current: Params, label: str) -> str:
-        """The words for the setting `current` just walked; the meaning goes to the oracle."""
+        """The words for the setting `current` just walked; the meaning goes to the oracle.
+
+        A re-prompt (`…/R1`) is about the same walk: it keeps the first attempt's felt setting,
+        and the trial walk that follows is felt from the first attempt on. A label already in the
+        oracle (a resumed session repeating the utterance the kill interrupted) says it again."""
+        felt = self._felt_before(current, label)
+        if "/R" not in label:
+            self._felt_mark = self._felt_clock()  # the trial walk that follows is felt from here on
+        if label in self._memory:
+            return str(self._memory[label]["text"])
         rng = keyed_rng(self._world.seed, "speak", label)
         preferred = self._today[self._task]
-        felt = self._felt(current)  # the setting as the trial walk just now delivered it
         loss = felt_loss(felt, preferred, self._perception)
         meant = choose_intent(loss, felt, preferred, rng, self._speech)
-        comparison = self._comparison(current, label)
+        comparison = self._comparison(felt, label)
         style = self._speech.style()
         mention = self._task if rng.random() < style.p_task_mention else None
         text = self._grammar.say(meant.intent, rng, style=style, task=mention, comparison=comparison)
-        self._felt_mark = self._felt_clock()  # the trial walk that follows is felt from here on
         self._remember(
             label,
             {
                 "label": label,
+                "event": "utterance",
                 **_position(label),
                 "task": self._task,
                 "episode": self._episode_of(label),
@@ -171,13 +184,13 @@ class SimulatedParticipant(BaseParticipant):
         lap, task_index, iteration = _parse(label)
         return (lap - 1) * self._tasks_per_lap + task_index + max(0, iteration - 1)
 
-    def _comparison(self, current: Params, label: str) -> str | None:
-        """How `current` felt against the setting walked before it in this episode, if any."""
+    def _comparison(self, felt: Params, label: str) -> str | None:
+        """How the setting just walked (as felt) compared with the one before it in this episode."""
         lap, task_index, iteration = _parse(label)
         previous = self._memory.get(f"L{lap}/T{task_index}/I{iteration - 1}") if iteration > 1 else None
         if previous is None:
             return None
-        delta = self._comfort(current, label) - self._comfort(Params.from_dict(previous["walked"]), label)
+        delta = self._comfort(felt, label) - self._comfort(Params.from_dict(previous["felt"]), label)
         if abs(delta) < SAME_COMFORT:
             return "same"
         return "better" if delta > 0 else "worse"
@@ -189,18 +202,43 @@ class SimulatedParticipant(BaseParticipant):
         return sum(1 for t in tasks if t <= (lap, task_index))
 
     def _remember(self, label: str, line: dict[str, Any]) -> None:
-        """Written before the words are returned; a label already written (the kill came after it)
-        is the same line again, so it is not written twice."""
-        if label not in self._memory and self._oracle_path is not None:
-            if self._oracle is None:
-                self._oracle = JsonlWriter(self._oracle_path)
-            self._oracle.append(line)
+        """Written before the words are returned (the oracle is the person's memory)."""
+        self._write(line)
         self._memory[label] = line
+
+    def _remember_rating(self, label: str, line: dict[str, Any]) -> None:
+        """What the rated walk felt like: after a resume, the next utterance is about it. A rating
+        already written (the kill came after it) is the same line again, so it is not written twice."""
+        if label not in self._rated:
+            self._write(line)
+        self._rated[label] = line
+
+    def _write(self, line: dict[str, Any]) -> None:
+        if self._oracle_path is None:
+            return
+        if self._oracle is None:
+            self._oracle = JsonlWriter(self._oracle_path)
+        self._oracle.append(line)
 
     # -- the assistance actually delivered ------------------------------------------------
     def _felt_clock(self) -> float:
         board = self._world.felt
         return -math.inf if board is None else board.clock_s()
+
+    def _felt_before(self, current: Params, label: str) -> Params:
+        """The setting `current` as the walk just done delivered it. A re-prompt keeps its first
+        attempt's; after a resume (no stride measured in this process yet) the rating of that walk
+        recorded it; else it is measured now."""
+        base = label.split("/R")[0]
+        if base in self._memory:
+            return Params.from_dict(self._memory[base]["felt"])
+        board = self._world.felt
+        measured = None if board is None else board.walked_since(self._felt_mark)
+        if measured is not None:
+            return Params(measured.scale_pct, measured.delay_s)
+        lap, task_index, iteration = _parse(label)
+        rated = self._rated.get(f"L{lap}/T{task_index}/I{iteration - 1}") if iteration > 1 else None
+        return current if rated is None or board is None else Params.from_dict(rated["felt"])
 
     def _felt(self, applied: Params) -> Params:
         """The setting as felt: what the simulated motors delivered since the last utterance, or
