@@ -63,8 +63,9 @@ def evaluate(overrides: dict[str, float], out: Path, seed: int, cohort: int) -> 
 def marginals(study_dir: Path) -> dict[str, float]:
     topics: Counter[str] = Counter()
     for oracle in sorted((study_dir / "sessions").glob("*/oracle.jsonl")):
-        for line in oracle.read_text().splitlines():
-            topics[json.loads(line)["intended"]["parameter"]] += 1
+        for line in map(json.loads, oracle.read_text().splitlines()):
+            if line.get("event") == "utterance":  # rating lines record what a walk felt like
+                topics[line["intended"]["parameter"]] += 1
     total = sum(topics.values()) or 1
     lap1 = json.loads((study_dir / "summary.json").read_text())["frameworks"]["f3"]["lap_1"]
     return {
