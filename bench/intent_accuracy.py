@@ -15,6 +15,7 @@ The interpreter's developers use the dev split.
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import time
 from collections.abc import Iterable
@@ -32,7 +33,7 @@ import exorun.app.cli  # noqa: F401  (registers the resolvers the config uses)
 from exorun.app.config import SOURCE_CONF, conf_is_packaged
 from exorun.app.factory import build_interpreter
 from exorun.interpret.base import Interpreter, InterpreterInput
-from exorun.sim.speech import PARAMETERS, Composed, composed_corpus
+from exorun.sim.speech import PARAMETERS, Composed, Intent, composed_corpus
 from exorun.types import Params
 
 # The share of each kind of prompt in the thesis's study (chapter 5, 182 prompts; "none" = ambiguous).
@@ -83,6 +84,19 @@ def score(interpreter: Interpreter, utterances: Iterable[Composed], split: str) 
     return out
 
 
+def phrase_set(path: Path) -> list[Composed]:
+    """A labelled hand-written set (`tests/data/everyday_phrasings.jsonl`) as utterances to score.
+    Its lines carry no intensity, and intensity is not scored: "medium" only satisfies `Intent`."""
+    out = []
+    for line in path.read_text().splitlines():
+        row = json.loads(line)
+        intensity = "none" if row["parameter"] == "none" else "medium"
+        out.append(
+            Composed(row["text"], Intent(row["parameter"], row["direction"], intensity), (row["id"],), frozenset())
+        )
+    return out
+
+
 def _pct(hits: int, n: int) -> str:
     return f"{100.0 * hits / n:5.1f} %" if n else "    –"
 
@@ -105,9 +119,10 @@ def report(console: Console, split: str, scored: list[Scored], elapsed_s: float)
     _row(table, "all", scored)
     for parameter in PARAMETERS:
         _row(table, parameter, [r for r in scored if r.utterance.intent.parameter == parameter])
-    table.add_section()
-    for feature in FEATURES:
-        _row(table, f"with {feature}", [r for r in scored if feature in r.utterance.features])
+    if any(r.utterance.features for r in scored):  # a hand-written set carries no style features
+        table.add_section()
+        for feature in FEATURES:
+            _row(table, f"with {feature}", [r for r in scored if feature in r.utterance.features])
     console.print(table)
     weighted = sum(
         share * sum(r.pair_ok for r in rows) / len(rows)
@@ -132,10 +147,22 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--n", type=int, default=1000, help="utterances per split")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--model", default="rules", help="the `model` config group (rules: offline)")
+    parser.add_argument(
+        "--phrases", type=Path, help="score a labelled JSONL phrase set instead (tests/data/everyday_phrasings.jsonl)"
+    )
     args = parser.parse_args(argv)
     console = Console(highlight=False)
     interpreter = build_interpreter(load_config(args.model))
     interpreter.check()
+    if args.phrases is not None:
+        console.print(
+            f"[bold]Hand-written phrase set[/bold] {args.phrases} (labelled by its writer; measurement only), "
+            f"model={args.model}."
+        )
+        utterances = phrase_set(args.phrases)
+        start = time.perf_counter()
+        report(console, args.phrases.stem, score(interpreter, utterances, "phrases"), time.perf_counter() - start)
+        return
     for split in ("dev", "heldout") if args.split == "both" else (args.split,):
         console.print(
             f"[bold]Synthetic corpus[/bold] (exorun.sim.speech, not recorded speech): {split} split, "
