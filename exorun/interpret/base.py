@@ -9,6 +9,11 @@ from exorun.interpret.schema import Interpretation
 from exorun.types import Frame, Params
 
 
+# What an unclear request is missing: "direction" (stronger or weaker? earlier or later?),
+# "parameter" (the strength or the timing?), "repeat" (nothing usable was understood).
+CLARIFY_KINDS = ("direction", "parameter", "repeat")
+
+
 @dataclass(frozen=True)
 class Exemplar:
     """F2's best-rated prior interaction for the task, as the interpreter is shown it."""
@@ -38,6 +43,11 @@ class InterpreterOutput:
     notes: tuple[str, ...] = ()
     meta: dict[str, Any] = field(default_factory=dict)  # name, prompt version, attempts, fallback, …
     no_change: bool = False  # the guard's "no change" fallback: the policy must not act
+    # How sure the interpreter is of parameters_to_change + direction, in [0, 1] (1.0: it does
+    # not say). A VLM reply carries none of its own, so remote interpreters leave 1.0.
+    confidence: float = 1.0
+    # The question worth asking before a policy step is spent, or None: one of CLARIFY_KINDS.
+    clarify: str | None = None
 
 
 class Interpreter(Protocol):
