@@ -34,6 +34,24 @@ session:
   trial_walk_s: 3.0       # walking with new parameters before rating them
   calibration_s: 10.0
   recalibrate: false
+  # Ask back instead of guessing (docs/clarification.md): an unclear request gets a short question
+  # ("stronger or weaker?") before a policy step is spent on it. On by default: a question costs
+  # the participant a few seconds, a guessed step costs a walk, a rating and a policy update learnt
+  # from a misreading. It changes nothing where there is no doubt: `model=rules` never sets
+  # `clarify` and reports full confidence, and typed text (`asr=text`) carries no ASR measures.
+  clarify:
+    enabled: true
+    max_questions: 2            # per iteration; still unclear: no change, the episode goes on
+    # The interpreter's confidence below this is asked about: model=nlp's own threshold for
+    # withholding a reading (model.min_confidence), so the two agree out of the box.
+    min_confidence: 0.4
+    # faster-whisper's measures of an utterance it did hear (asr=whisper). Whisper's own defaults
+    # for a doubtful decode; the ASR re-prompts first when no_speech_prob > asr.no_speech_threshold
+    # AND avg_logprob < asr.min_avg_logprob, so these catch one doubtful measure at a time.
+    min_avg_logprob: -1.0
+    max_no_speech_prob: 0.6
+    max_compression_ratio: 2.4  # above it the transcript repeats itself (a hallucination)
+    tts: false                  # participant=human: also speak the question with espeak-ng (required then)
 
 ui:
   progress: true

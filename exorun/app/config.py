@@ -15,7 +15,8 @@ import importlib.util
 import math
 import os
 import re
-from collections.abc import Iterable, Iterator, Mapping
+import shutil
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from importlib import resources
 from importlib.abc import Traversable
 from pathlib import Path
@@ -24,6 +25,7 @@ from typing import Any
 from omegaconf import DictConfig, OmegaConf
 
 from exorun.errors import ConfigError
+from exorun.interpret.clarify import ClarifySettings
 from exorun.interpret.schema import ENVIRONMENTS, TASKS
 from exorun.safety import (
     DELAY_MAX_S,
@@ -110,6 +112,27 @@ def _settings_section(cfg: DictConfig, key: str, cls: type[Settings]) -> Setting
     """A plain section (no `_target_`) checked by the settings class that reads it."""
     node = _section(cfg, key)
     return cls.load({str(k): _plain(node[k]) for k in node})
+
+
+def clarify_settings(cfg: DictConfig) -> ClarifySettings:
+    """`session.clarify`, checked; a run whose config predates it never asks (it resumes exactly)."""
+    if OmegaConf.select(cfg, "session.clarify") is None:
+        return ClarifySettings.disabled()
+    return _settings_section(cfg, "session.clarify", ClarifySettings)  # type: ignore[return-value]
+
+
+def speak_questions(cfg: DictConfig) -> bool:
+    """`session.clarify.tts`: a person at the console hears each question asked back, which needs
+    espeak-ng; asked for without it, the session refuses to start rather than ask in silence."""
+    clarify = clarify_settings(cfg)
+    if not (clarify.enabled and clarify.tts and _get(cfg, "participant.kind") == "human"):
+        return False
+    if shutil.which("espeak-ng") is None:
+        raise ConfigError(
+            "`session.clarify.tts` = true speaks the questions with espeak-ng, which is not installed: "
+            "install it (apt-get install espeak-ng) or pass session.clarify.tts=false."
+        )
+    return True
 
 
 def non_finite_keys(node: Any, prefix: str = "") -> Iterator[str]:
@@ -245,6 +268,7 @@ def validate(cfg: DictConfig) -> None:
     _bool(cfg, "session.recalibrate")
     _num(cfg, "session.task_walk_s", 0.0, 600.0)
     _num(cfg, "session.trial_walk_s", 0.0, 600.0)
+    speak_questions(cfg)  # checks session.clarify, and that espeak-ng is there when asked to speak
     _bool(cfg, "ui.progress")
     if OmegaConf.select(cfg, "debug.sigkill_after_records") is not None:
         _int(cfg, "debug.sigkill_after_records", 1)
@@ -428,3 +452,31 @@ def _validate_simulated_user(cfg: DictConfig) -> None:
     _num(cfg, "user.body.acc_noise_mps2", 0.0, 5.0)
     for task in _get(cfg, "user.body.task_lean_deg"):
         _num(cfg, f"user.body.task_lean_deg.{task}", -30.0, 30.0)
+
+
+# -- composing outside `exorun` ---------------------------------------------------------------------
+
+
+def compose_config(overrides: Sequence[str]) -> DictConfig:
+    """The config the `exorun` command would compose with these overrides, for the tools that run
+    one component (`exorun-interpret`, the benchmarks); an unknown group choice or a malformed
+    override becomes a ConfigError naming it."""
+    from hydra import compose, initialize_config_dir, initialize_config_module
+    from hydra.errors import HydraException
+    from omegaconf.errors import OmegaConfBaseException
+
+    try:
+        if conf_is_packaged():
+            with initialize_config_module("exorun.conf", version_base="1.3"):
+                return compose("config", overrides=list(overrides))
+        with initialize_config_dir(config_dir=str(SOURCE_CONF), version_base="1.3"):
+            return compose("config", overrides=list(overrides))
+    except (HydraException, OmegaConfBaseException) as exc:
+        # Hydra's own message names the group and lists the available choices.
+        message = str(exc).split("Config search path:")[0]
+        head, _, options = message.partition("Available options")
+        first = " ".join(head.split()) or type(exc).__name__
+        if options:  # "in 'model':\n\tnlp\n\trules…" → "available: nlp, rules"
+            first += "; available: " + ", ".join(options.split(":", 1)[-1].split())
+        given = " ".join(overrides) or "(no overrides)"
+        raise ConfigError(f"cannot compose the config from {given}: {first}") from None

@@ -74,6 +74,7 @@ class HumanParticipant(BaseParticipant):
         tts: bool = False,
         questionnaire: bool = True,
         world: Any = None,
+        speak_questions: bool = False,
     ):
         self.id = participant_id
         self.world = world  # with simulated hardware only: what the simulated IMU and camera see
@@ -82,6 +83,8 @@ class HumanParticipant(BaseParticipant):
         self.audio_source = audio_source
         self.tts = tts and shutil.which("espeak-ng") is not None
         self.questionnaire = questionnaire
+        # session.clarify.tts: checked for espeak-ng when the console was built (exorun.app.factory)
+        self.speak_questions = speak_questions
         self.lap, self.task, self.environment = 1, "", ""
 
     # -- session listener: keep the header current ---------------------------------------
@@ -116,6 +119,20 @@ class HumanParticipant(BaseParticipant):
 
     def utter(self, current: Params, label: str) -> Utterance:
         self._say("How does the assistance feel?")
+        return self._feedback("participant's feedback (typed) > ")
+
+    def clarify(self, question: str, current: Params, label: str) -> Utterance:
+        """The session asks back: the operator reads the question out (the participant hears it
+        too with session.clarify.tts), and the answer is captured like feedback."""
+        self.console.print(f"[bold cyan]Ask the participant:[/] {escape(question)}")
+        if self.speak_questions:
+            self._speak(question)
+        else:
+            self._say(question)
+        return self._feedback("participant's answer (typed) > ")
+
+    def _feedback(self, prompt: str) -> Utterance:
+        """Speech captured from the audio source, or typed text."""
         if self.audio_source is not None:
             while True:
                 key = self._key("[s] capture speech  [t] type it instead  [a] abort > ")
@@ -125,7 +142,7 @@ class HumanParticipant(BaseParticipant):
                     break
                 if key == "a":
                     raise OperatorAbort("aborted by the operator; torque faded to zero")
-        text = self.ask("participant's feedback (typed) > ")
+        text = self.ask(prompt)
         if text.strip().lower() == ":abort":
             raise OperatorAbort("aborted by the operator; torque faded to zero")
         return Utterance(text=text)
@@ -149,6 +166,11 @@ class HumanParticipant(BaseParticipant):
         i = record.interpretation
         table = Table.grid(padding=(0, 2))
         table.add_row("heard", escape(f"“{record.transcript}”"))
+        for c in record.clarifications or ():
+            table.add_row(
+                "asked back",
+                escape(f"{c.question} → “{c.transcript}”" if c.heard else f"{c.question} → (nothing heard)"),
+            )
         table.add_row(
             "interpretation",
             f"{i.parameters_to_change} · {i.direction} · {i.locomotion_task} · "
@@ -160,6 +182,8 @@ class HumanParticipant(BaseParticipant):
             f"scale {b.scale_pct:.1f} → {a.scale_pct:.1f} %, delay {b.delay_s:.3f} → {a.delay_s:.3f} s",
         )
         table.add_row("rating", f"{record.likert}  ({record.episode_end or 'iterating'})")
+        if record.decision.get("clarify") == "unresolved":
+            table.add_row("[yellow]notice[/]", "still unclear after the questions: setting unchanged, nothing learnt")
         table.add_row("device", ", ".join(f"{k} {v}" for k, v in device.items()))
         for note in (record.interpreter or {}).get("notes", []):
             table.add_row("[yellow]notice[/]", note)
@@ -208,4 +232,7 @@ class HumanParticipant(BaseParticipant):
 
     def _say(self, text: str) -> None:
         if self.tts:
-            subprocess.Popen(["espeak-ng", text], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+            self._speak(text)
+
+    def _speak(self, text: str) -> None:
+        subprocess.Popen(["espeak-ng", text], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)

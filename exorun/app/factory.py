@@ -14,7 +14,7 @@ from typing import Any
 
 from omegaconf import DictConfig, OmegaConf
 
-from exorun.app.config import settings
+from exorun.app.config import clarify_settings, settings, speak_questions
 from exorun.app.sync_cli import SYNC_COMMAND
 from exorun.frameworks.base import Policy
 from exorun.interpret.base import Interpreter
@@ -109,6 +109,7 @@ def build_participant(cfg: DictConfig, world: SimWorld | None, run_dir: Path | N
             tts=bool(ph.tts),
             questionnaire=bool(ph.questionnaire),
             world=world,
+            speak_questions=speak_questions(cfg),
         )
     if world is None:
         raise ValueError("a simulated participant walks the simulated world: pass one")
@@ -220,4 +221,5 @@ def build_components(cfg: DictConfig, run_dir: Path, launch_dir: Path, parent_tr
         speech=speech.build(parts),
         keep_audio=speech.keep_audio,
         max_reprompts=speech.max_reprompts,
+        clarify=clarify_settings(cfg),
     )

@@ -123,34 +123,41 @@ class RulesInterpreter:
         parameters, direction = parse_intent(request.transcript)
         if parameters == "none":
             notes.append("no intent cue recognised")
-        pitch = request.pelvis_pitch_deg
-        if request.frame is not None:
-            stairs, environment = frame_features(request.frame)
-        else:
-            stairs, environment = False, "indoor"
-            notes.append("no frame: task from IMU only, environment assumed indoor")
-        # Thesis §3.6.5: trust the IMU sign for ascent vs descent and ramp vs level.
-        if stairs:
-            task = "stair_ascent" if pitch >= 0 else "stair_descent"
-        elif abs(pitch) < self.th.slope_deg:
-            task = "level_ground_walking"
-        else:
-            task = "ramp_ascent" if pitch > 0 else "ramp_descent"
-        grade = _grade(abs(pitch), self.th) if task != "level_ground_walking" else "none"
-        exertion = _exertion(task, request.transcript)
         reply: dict[str, object] = {
             "parameters_to_change": parameters,
             "direction": direction,
-            "locomotion_task": task,
-            "terrain_grade": grade,
-            "exertion_demand": exertion,
-            "environment": environment,
+            **read_context(request, self.th, notes),
         }
         if request.ask_values:
             proposed = propose_values(parameters, direction, request.transcript, request.current, request.exemplar)
             reply["scale_pct"], reply["delay_s"] = proposed.scale_pct, proposed.delay_s
         interpretation = validate_interpretation(reply)
         return InterpreterOutput(interpretation, time.perf_counter() - t0, tuple(notes))
+
+
+def read_context(request: InterpreterInput, th: PitchThresholds, notes: list[str]) -> dict[str, str]:
+    """The context fields (task, grade, exertion, environment) from the IMU pitch, the frame and
+    the effort words; every offline interpreter shares them. Appends what it assumed to `notes`."""
+    pitch = request.pelvis_pitch_deg
+    if request.frame is not None:
+        stairs, environment = frame_features(request.frame)
+    else:
+        stairs, environment = False, "indoor"
+        notes.append("no frame: task from IMU only, environment assumed indoor")
+    # Thesis §3.6.5: trust the IMU sign for ascent vs descent and ramp vs level.
+    if stairs:
+        task = "stair_ascent" if pitch >= 0 else "stair_descent"
+    elif abs(pitch) < th.slope_deg:
+        task = "level_ground_walking"
+    else:
+        task = "ramp_ascent" if pitch > 0 else "ramp_descent"
+    grade = _grade(abs(pitch), th) if task != "level_ground_walking" else "none"
+    return {
+        "locomotion_task": task,
+        "terrain_grade": grade,
+        "exertion_demand": exertion_for(task, request.transcript),
+        "environment": environment,
+    }
 
 
 def _degrees() -> Any:
@@ -194,7 +201,8 @@ def _grade(abs_pitch_deg: float, th: PitchThresholds) -> str:
     return "none"
 
 
-def _exertion(task: str, transcript: str) -> str:
+def exertion_for(task: str, transcript: str) -> str:
+    """The task's usual exertion, a level up or down for the effort words of the transcript."""
     level = EXERTIONS.index(_BASE_EXERTION[task])
     text = transcript.lower()
     if re.search(_EFFORT_UP, text):

@@ -15,6 +15,7 @@ this documented rule so F1 and F2 run without a model:
 from __future__ import annotations
 
 import re
+from collections.abc import Mapping
 
 from exorun.interpret.base import Exemplar
 from exorun.safety import DELAY_MAX_S, SCALE_MAX_PCT
@@ -37,8 +38,18 @@ def step_size(transcript: str) -> int:
 
 
 def propose_values(
-    parameters: str, direction: str, transcript: str, current: Params, exemplar: Exemplar | None
+    parameters: str,
+    direction: str,
+    transcript: str,
+    current: Params,
+    exemplar: Exemplar | None,
+    *,
+    size: int | None = None,
+    amounts: Mapping[str, float] | None = None,
 ) -> Params:
+    """`size` (0/1/2) replaces the transcript's modifiers and `amounts` (a step per parameter the
+    speaker said: percent of scale, seconds of delay) replace the step table, when an interpreter
+    has read them itself (`model=nlp`); the rules interpreter passes neither."""
     values = {"scale": current.scale_pct, "delay": current.delay_s}
     anchor = None
     if exemplar is not None:
@@ -46,10 +57,11 @@ def propose_values(
     named = ("scale", "delay") if parameters in ("both", "none") else (parameters,)
     if parameters == "none" and anchor is None:
         named = ()
-    size = step_size(transcript)
+    size = step_size(transcript) if size is None else size
     for p in named:
         sign = {"increase": 1.0, "decrease": -1.0}.get(direction, 0.0)
-        target = values[p] + sign * STEPS[p][size]
+        step = amounts[p] if amounts and p in amounts else STEPS[p][size]
+        target = values[p] + sign * step
         if anchor is not None and (sign == 0.0 or (anchor[p] - values[p]) * sign > 0):
             target = anchor[p]
         values[p] = min(LIMITS[p], max(0.0, target))

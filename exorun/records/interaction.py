@@ -14,6 +14,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
 from typing import Any
 
+from exorun.interpret.base import CLARIFY_KINDS
+from exorun.interpret.clarify import ASR_KEYS, TRIGGERS
 from exorun.interpret.schema import INTERPRETATION_SCHEMA, Interpretation
 from exorun.safety import DELAY_MAX_S, SCALE_MAX_PCT
 from exorun.types import Params
@@ -59,6 +61,69 @@ CONTEXT_SCHEMA = {
     "required": ["recaptured"],
     "properties": {"recaptured": {"const": True}},
 }
+# The interpretation schema without its own "$schema" (the same dialect): a nested one makes each
+# validation set up a separate resource, about a quarter of the time a reader spends.
+_INTERPRETATION = {k: v for k, v in INTERPRETATION_SCHEMA.items() if k != "$schema"}
+# One question the session asked back before a policy step (exorun.interpret.clarify) and its answer.
+CLARIFICATION_SCHEMA = {
+    "type": "object",
+    "additionalProperties": False,
+    "required": ["kind", "trigger", "question", "transcript", "heard", "asr", "interpretation", "confidence"],
+    "properties": {
+        "kind": {"enum": list(CLARIFY_KINDS)},
+        "trigger": {"enum": list(TRIGGERS)},
+        "question": {"type": "string", "minLength": 1},
+        "transcript": {"type": "string"},  # the answer as heard
+        "heard": {"type": "boolean"},  # false: the ASR heard nothing usable (no interpretation)
+        "asr": {
+            "type": "object",
+            "additionalProperties": False,
+            "properties": {k: {"type": "number"} for k in ASR_KEYS},
+        },
+        "interpretation": {"oneOf": [{"type": "null"}, _INTERPRETATION]},  # the answer's own reading
+        "confidence": {"type": ["number", "null"], "minimum": 0, "maximum": 1},
+        "audio": {"type": "string"},  # the answer's recording, when kept
+    },
+}
+CLARIFICATIONS_SCHEMA = {"type": "array", "minItems": 1, "items": CLARIFICATION_SCHEMA}
+
+
+@dataclass(frozen=True)
+class Clarification:
+    """One question asked back and its answer, in the order asked."""
+
+    kind: str  # what was asked: one of CLARIFY_KINDS
+    trigger: str  # why: one of exorun.interpret.clarify.TRIGGERS
+    question: str
+    transcript: str
+    heard: bool
+    asr: dict[str, float]  # the answer's ASR measures, those the recogniser gave
+    interpretation: Interpretation | None
+    confidence: float | None
+    audio: str | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        d: dict[str, Any] = {f.name: getattr(self, f.name) for f in fields(self)}
+        d["asr"] = dict(self.asr)
+        d["interpretation"] = None if self.interpretation is None else self.interpretation.to_dict()
+        if self.audio is None:
+            del d["audio"]
+        return d
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> Clarification:
+        interpretation = d["interpretation"]
+        return cls(
+            kind=d["kind"],
+            trigger=d["trigger"],
+            question=d["question"],
+            transcript=d["transcript"],
+            heard=d["heard"],
+            asr=dict(d["asr"]),
+            interpretation=None if interpretation is None else Interpretation(**interpretation),
+            confidence=d["confidence"],
+            audio=d.get("audio"),
+        )
 
 
 def _schema_of(schema: dict[str, Any], optional: bool = False) -> dict[str, Any]:
@@ -86,11 +151,8 @@ class Interaction:
     iteration: int = field(metadata=_schema_of({"type": "integer", "minimum": 1}))
     transcript: str = field(metadata=_schema_of({"type": "string"}))
     pelvis_pitch_deg: float = field(metadata=_schema_of({"type": "number"}))
-    # Embedded without its own "$schema" (the same dialect): a nested one makes each
-    # validation set up a separate resource, about a quarter of the time a reader spends.
-    interpretation: Interpretation = field(
-        metadata=_schema_of({k: v for k, v in INTERPRETATION_SCHEMA.items() if k != "$schema"})
-    )
+    # After any questions asked back: what the policy step (if any) was taken on.
+    interpretation: Interpretation = field(metadata=_schema_of(_INTERPRETATION))
     params_before: Params = field(metadata=_schema_of(PARAMS_SCHEMA))
     params_after: Params = field(metadata=_schema_of(PARAMS_SCHEMA))
     decision: dict[str, Any] = field(metadata=_schema_of({"type": "object"}))
@@ -108,6 +170,11 @@ class Interaction:
     record_version: int = field(default=RECORD_VERSION, metadata=_schema_of({"const": RECORD_VERSION}))
     # Only on a real participant's resumed episode, whose frame and pitch were captured anew.
     context: dict[str, Any] | None = field(default=None, metadata=_schema_of(CONTEXT_SCHEMA, optional=True))
+    # Only when the session asked back before the policy step (absent from records that asked
+    # nothing, and from every record written before questions existed).
+    clarifications: tuple[Clarification, ...] | None = field(
+        default=None, metadata=_schema_of(CLARIFICATIONS_SCHEMA, optional=True)
+    )
 
     def to_dict(self) -> dict[str, Any]:
         """The record as one line of `interactions.jsonl` holds it (keys in field order)."""
@@ -116,6 +183,8 @@ class Interaction:
             value = getattr(self, f.name)
             if isinstance(value, Interpretation | Params):
                 value = value.to_dict()
+            elif isinstance(value, tuple):
+                value = [c.to_dict() for c in value]
             elif isinstance(value, dict):
                 value = copy.deepcopy(value)  # the caller may change its dict; the record stays
             if value is not None or not f.metadata["optional"]:  # an optional field: absent, never null
@@ -132,6 +201,8 @@ class Interaction:
         kw["params_after"] = Params.from_dict(record["params_after"])
         for name in ("interpreter", "speech"):  # absent from the earliest records
             kw.setdefault(name, None)
+        if "clarifications" in record:
+            kw["clarifications"] = tuple(Clarification.from_dict(c) for c in record["clarifications"])
         return cls(**copy.deepcopy(kw))
 
     def with_context(self, **context: Any) -> Interaction:

@@ -13,6 +13,7 @@ from typing import Any
 
 import jsonschema
 
+from exorun.interpret.base import CLARIFY_KINDS
 from exorun.interpret.schema import TASKS
 from exorun.records.interaction import PARAMS_SCHEMA, RECORD_SCHEMA, Interaction, record_id
 from exorun.records.jsonl import Check, Problem, read_jsonl
@@ -213,6 +214,14 @@ def check_record(record: dict[str, Any]) -> list[Problem]:
     expected_reward = (record["likert"] - 4) / 3.0  # exorun.frameworks.base.likert_reward
     if abs(record["reward"] - expected_reward) > 1e-9:
         problems.append(Problem("reward", f"{record['reward']} is not (likert − 4) / 3 = {expected_reward:.6g}"))
+    if record["decision"].get("clarify") == "unresolved" and not (
+        record.get("clarifications") and record["decision"].get("no_change") is True
+    ):
+        # A policy rebuilt from the history skips exactly the no_change records: one that says it
+        # was left unclear but not no_change would be learnt from on resume, never in the live run.
+        problems.append(
+            Problem("decision/clarify", "is 'unresolved' but the record asked nothing or is not no_change: true")
+        )
     return problems
 
 
@@ -293,9 +302,12 @@ def check_episode(entry: dict[str, Any]) -> list[Problem]:
 
 def check_oracle(line: dict[str, Any]) -> list[Problem]:
     """A line of an `oracle.jsonl` (simulation only): a study's, scoring a record with the Likert
-    points it lost (>= 0); or a session's, one per utterance with what the simulated person meant."""
+    points it lost (>= 0); or a session's, one per utterance with what the simulated person meant,
+    one per rating, and one per answer to a question asked back."""
     if "record_id" not in line and line.get("event") == "rated":
         return _check_rating_oracle(line)
+    if "record_id" not in line and line.get("event") == "clarify":
+        return _check_answer_oracle(line)
     if "record_id" not in line and "label" in line:
         return _check_utterance_oracle(line)
     problems = []
@@ -330,6 +342,30 @@ def _check_rating_oracle(line: dict[str, Any]) -> list[Problem]:
     return problems
 
 
+def _check_answer_oracle(line: dict[str, Any]) -> list[Problem]:
+    """An answer's line: the question as heard, what it was taken to ask, what was answered."""
+    problems = []
+    if not isinstance(line.get("label"), str) or not re.fullmatch(r"L\d+/T\d+/I\d+/Q\d+", line["label"]):
+        problems.append(Problem("label", f"{line.get('label')!r} is not a question's position (L1/T0/I2/Q1)"))
+    for key in ("question", "text"):
+        if not isinstance(line.get(key), str):
+            problems.append(Problem(key, f"{line.get(key)!r} is not a string"))
+    if line.get("kind") not in CLARIFY_KINDS:
+        problems.append(Problem("kind", f"{line.get('kind')!r} is not one of {', '.join(CLARIFY_KINDS)}"))
+    return [*problems, *_intent_problems(line, "answered")]
+
+
+def _intent_problems(line: dict[str, Any], name: str) -> list[Problem]:
+    intent = line.get(name)
+    if not isinstance(intent, dict):
+        return [Problem(name, f"{intent!r} is not an object")]
+    return [
+        Problem(f"{name}.{key}", f"{intent.get(key)!r} is not one of {', '.join(allowed)}")
+        for key, allowed in _INTENDED.items()
+        if intent.get(key) not in allowed
+    ]
+
+
 def _check_utterance_oracle(line: dict[str, Any]) -> list[Problem]:
     problems = []
     if not isinstance(line.get("label"), str) or not line["label"]:
@@ -340,13 +376,7 @@ def _check_utterance_oracle(line: dict[str, Any]) -> list[Problem]:
             problems.append(Problem(key, f"{value!r} is not a whole number >= 0"))
     if not isinstance(line.get("task"), str):
         problems.append(Problem("task", f"{line.get('task')!r} is not a task name"))
-    intended = line.get("intended")
-    if not isinstance(intended, dict):
-        return [*problems, Problem("intended", f"{intended!r} is not an object")]
-    for key, allowed in _INTENDED.items():
-        if intended.get(key) not in allowed:
-            problems.append(Problem(f"intended.{key}", f"{intended.get(key)!r} is not one of {', '.join(allowed)}"))
-    return problems
+    return [*problems, *_intent_problems(line, "intended")]
 
 
 # Every file exorun writes and may read back, by name, with its check (None: any JSON object).

@@ -1,7 +1,8 @@
 """What the session needs of the parts it drives, as typing Protocols.
 
 The session calls every method below unconditionally. The optional parts of a participant
-(re-prompts, showing a record, a closing questionnaire, a patience limit) have do-nothing
+(re-prompts, answering a question asked back, showing a record, a closing questionnaire, a
+patience limit) have do-nothing
 defaults in `BaseParticipant`, so a participant implements only what it does. Trackers
 (`exorun.tracking`: `NullTracker` is the do-nothing one) and speech front-ends
 (`exorun.perception.asr`, whose `Speech` protocol this re-uses) satisfy theirs structurally:
@@ -48,6 +49,11 @@ class Participant(Protocol):
     def reprompt(self, reason: str) -> None:
         """Nothing intelligible was heard (`reason` says why): ask again."""
 
+    def clarify(self, question: str, current: Params, label: str) -> Utterance:
+        """The request was unclear: ask `question` ("Stronger or weaker?") about the setting
+        `current` just walked, and return the answer (`label`: "L1/T0/I2/Q1", the first question
+        of that iteration)."""
+
     def observe(self, record: Interaction, device: dict[str, Any]) -> None:
         """An iteration's record is durable (the operator console shows it)."""
 
@@ -64,6 +70,11 @@ class BaseParticipant:
 
     def reprompt(self, reason: str) -> None:
         return None
+
+    def clarify(self, question: str, current: Params, label: str) -> Utterance:
+        """No answer (a participant that cannot be asked back): the request stays unclear, so
+        no policy step is taken on it."""
+        return Utterance(text="")
 
     def observe(self, record: Interaction, device: dict[str, Any]) -> None:
         return None

@@ -19,6 +19,7 @@ from exorun.device.base import Device
 from exorun.errors import DeviceFault
 from exorun.frameworks.base import Policy
 from exorun.interpret.base import Interpreter
+from exorun.interpret.clarify import ClarifySettings
 from exorun.metrics.episodes import per_lap_metrics
 from exorun.perception.camera import FrameSource
 from exorun.perception.pitch import calibrate_baseline_deg, mean_pitch_deg
@@ -70,6 +71,7 @@ class Components:
     speech: Speech | None = None  # None = TextSpeech
     keep_audio: bool = True
     max_reprompts: int = 3
+    clarify: ClarifySettings | None = None  # None: never asks back (session.clarify)
 
 
 @dataclass
@@ -147,6 +149,7 @@ class Session:
             trial_walk_s=spec.trial_walk_s,
             max_reprompts=parts.max_reprompts,
             keep_audio=self.files.save_audio if parts.keep_audio else None,
+            clarify=parts.clarify,
         )
         self._resume_at = "start"  # the device checkpoint a resumed session continues from
         self._handlers: dict[State, Callable[[], State]] = {

@@ -1,12 +1,20 @@
-"""One iteration of an episode: hear (with re-prompts) → interpret → propose → apply → walk → rate.
+"""One iteration of an episode: hear (with re-prompts) → interpret → ask back → propose → apply →
+walk → rate.
 
 `IterationStep.run` returns the iteration's `Interaction` (or `Unintelligible` when nothing
 could be heard) and writes nothing: the session makes it durable, then lets the policy learn.
 A recording of the participant's audio goes to the `AudioSink` it is given.
+
+An unclear request (`exorun.interpret.clarify.decide`) is asked about before a policy step is
+spent on it, up to `session.clarify.max_questions` times; each answer is folded into what was
+understood. Still unclear after that: no policy step (the record's decision says `no_change`,
+the policy does not learn from it), the participant walks and rates the unchanged setting, and
+the episode goes on. A re-prompt (nothing heard at all) is the ASR's, before any of this.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -14,11 +22,12 @@ from typing import Any
 
 from exorun.device.base import Device
 from exorun.frameworks.base import Decision, Policy, likert_reward
-from exorun.interpret.base import Interpreter, InterpreterInput
+from exorun.interpret.base import Interpreter, InterpreterInput, InterpreterOutput
+from exorun.interpret.clarify import ClarifySettings, Question, asr_summary, combine, decide, question
 from exorun.metrics.episodes import SATISFIED
 from exorun.perception.asr import Heard, TextSpeech
 from exorun.perception.audio import Audio
-from exorun.records.interaction import Interaction, record_id
+from exorun.records.interaction import Clarification, Interaction, record_id
 from exorun.session.clock import now
 from exorun.session.ports import Participant, Speech
 from exorun.types import Frame, Params
@@ -79,6 +88,17 @@ class Unintelligible:
 StepResult = Stepped | Unintelligible
 
 
+@dataclass(frozen=True)
+class Understood:
+    """What the step acts on once any questions were asked: the (combined) interpretation, the
+    exchange, and whether it is still unclear (then no policy step)."""
+
+    out: InterpreterOutput
+    exchange: tuple[Clarification, ...]
+    unclear: bool
+    latency_s: float  # asking, hearing and interpreting the answers
+
+
 class IterationStep:
     def __init__(
         self,
@@ -91,6 +111,7 @@ class IterationStep:
         trial_walk_s: float,
         max_reprompts: int = 3,
         keep_audio: AudioSink | None = None,
+        clarify: ClarifySettings | None = None,
     ):
         self.participant = participant
         self.interpreter = interpreter
@@ -100,6 +121,7 @@ class IterationStep:
         self.trial_walk_s = trial_walk_s
         self.max_reprompts = max_reprompts
         self.keep_audio = keep_audio
+        self.clarify = clarify or ClarifySettings.disabled()
 
     def run(self, at: Position, stamp: Stamp) -> StepResult:
         label = at.label
@@ -110,19 +132,22 @@ class IterationStep:
             return Unintelligible(self.max_reprompts)
         policy = self.policy
         exemplar = policy.exemplar(at.task)
-        out = self.interpreter.interpret(
-            InterpreterInput(
-                heard.text,
-                at.pitch_rel_deg,
-                at.frame,
-                at.params,
-                ask_values=policy.asks_values,
-                exemplar=exemplar,
-                key=label,
-            )
+        request = InterpreterInput(
+            heard.text,
+            at.pitch_rel_deg,
+            at.frame,
+            at.params,
+            ask_values=policy.asks_values,
+            exemplar=exemplar,
+            key=label,
         )
+        first = self.interpreter.interpret(request)
+        understood = self.ask_back(first, heard.meta, request, label)
+        out = understood.out
         if out.no_change:  # the guard's fallback: keep the parameters, tell the operator
             decision = Decision(at.params, {"no_change": True})
+        elif understood.unclear:  # still unclear after every question: no policy step
+            decision = Decision(at.params, {"no_change": True, "clarify": "unresolved"})
         else:
             decision = policy.propose(out.interpretation, at.params, label)
         detail = dict(decision.detail)
@@ -149,21 +174,48 @@ class IterationStep:
             params_before=at.params,
             params_after=applied,
             decision=detail,
-            interpreter={**(out.meta or {"name": self.interpreter.name}), "notes": list(out.notes)},
+            interpreter={**(out.meta or {"name": self.interpreter.name}), "notes": _notes(first, out)},
             speech=speech_meta,
             likert=likert,
             reward=likert_reward(likert),
             episode_end=self.episode_end(likert, at.iteration),
-            latency_s={
-                "speech": round(t_speech - t0, 6),
-                "asr": round(float(speech_meta.get("asr", {}).get("latency_s", 0.0)), 6),
-                "interpreter": round(out.latency_s, 6),
-                "policy": round(t_policy - t_speech - out.latency_s, 6),
-            },
+            latency_s=_latency(t_speech - t0, speech_meta, first, t_policy - t_speech, understood),
             timestamp=now(),
+            clarifications=understood.exchange or None,
         )
         notice = "; ".join(out.notes) if out.meta.get("fallback") or out.meta.get("unsafe") else None
-        return Stepped(interaction, applied, out.no_change, notice)
+        if understood.unclear and not out.no_change:
+            notice = f"still unclear after {len(understood.exchange)} question(s): no change, the episode goes on"
+        return Stepped(interaction, applied, out.no_change or understood.unclear, notice)
+
+    def ask_back(
+        self, out: InterpreterOutput, asr: dict[str, Any], request: InterpreterInput, label: str
+    ) -> Understood:
+        """Ask about an unclear request until it is clear or `max_questions` were asked."""
+        t0 = time.perf_counter()
+        exchange: list[Clarification] = []
+        due = decide(out, asr, self.clarify)
+        while due is not None and len(exchange) < self.clarify.max_questions:
+            lab = f"{label}/Q{len(exchange) + 1}"
+            heard, audio = self.hear_answer(due, request.current, lab)
+            if not heard.ok:  # nothing usable came back: the next question asks for it again
+                exchange.append(_exchange(due, heard, audio, None))
+                due = question("repeat", out.interpretation, "not_heard")
+                continue
+            answer = self.interpreter.interpret(dataclasses.replace(request, transcript=heard.text, key=lab))
+            exchange.append(_exchange(due, heard, audio, answer))
+            out = combine(due.kind, out, answer)
+            due = decide(out, heard.meta, self.clarify)
+        return Understood(out, tuple(exchange), due is not None, time.perf_counter() - t0)
+
+    def hear_answer(self, due: Question, current: Params, label: str) -> tuple[Heard, str | None]:
+        """One answer to one question, heard once: a silence is answered by the next question."""
+        utterance = self.participant.clarify(due.text, current, label)
+        heard = self.speech.listen(utterance)
+        audio = None
+        if utterance.audio is not None and self.keep_audio is not None:
+            audio = self.keep_audio(label, utterance.audio)
+        return heard, audio
 
     def hear(self, current: Params, label: str) -> tuple[Heard, dict[str, Any]]:
         """The participant's feedback as text; silence or mumbling is re-prompted."""
@@ -198,3 +250,38 @@ class IterationStep:
         if patience is not None and iteration >= patience:
             return "gave_up"
         return None
+
+
+def _exchange(due: Question, heard: Heard, audio: str | None, answer: InterpreterOutput | None) -> Clarification:
+    return Clarification(
+        kind=due.kind,
+        trigger=due.trigger,
+        question=due.text,
+        transcript=heard.text,
+        heard=heard.ok,
+        asr=asr_summary(heard.meta),
+        interpretation=None if answer is None else answer.interpretation,
+        confidence=None if answer is None else round(float(answer.confidence), 6),
+        audio=audio,
+    )
+
+
+def _notes(first: InterpreterOutput, last: InterpreterOutput) -> list[str]:
+    """The interpreter's notes on the request, then on the answer it read last (once each)."""
+    if last is first:
+        return list(first.notes)
+    return [*first.notes, *(n for n in last.notes if n not in first.notes)]
+
+
+def _latency(
+    speech_s: float, speech_meta: dict[str, Any], first: InterpreterOutput, after_speech_s: float, u: Understood
+) -> dict[str, float]:
+    latency = {
+        "speech": round(speech_s, 6),
+        "asr": round(float(speech_meta.get("asr", {}).get("latency_s", 0.0)), 6),
+        "interpreter": round(first.latency_s, 6),
+        "policy": round(after_speech_s - first.latency_s - u.latency_s, 6),
+    }
+    if u.exchange:  # only when something was asked: a record that asked nothing is as before
+        latency["clarify"] = round(u.latency_s, 6)
+    return latency

@@ -13,8 +13,14 @@ On `hardware=mock` the person feels the torque the simulated motors actually del
 `hardware=sim` (no torque) they feel the applied setting.
 
 It keeps its memory in `<run dir>/oracle.jsonl` (simulation only, never read by the system
-under test): one line per utterance with what it meant and its hidden state. A resumed
-session's participant reads it back, so it speaks and rates exactly as an uninterrupted one.
+under test): one line per utterance with what it meant and its hidden state, one per rating, and
+one per answer to a question the session asked back. A resumed session's participant reads it
+back, so it speaks, answers and rates exactly as an uninterrupted one.
+
+Asked back ("Stronger or weaker?"), it answers from what it meant, in its own words: a question
+about the direction or the parameter gets its request said plainly (a vague one thinks again,
+and may still be vague at its own `p_vague`), "could you say that again?" gets its request in
+new words. It hears only the question's words, as a person would.
 """
 
 from __future__ import annotations
@@ -38,7 +44,7 @@ from exorun.sim.rating import (
     sample_rating,
     session_preference,
 )
-from exorun.sim.speech import Grammar
+from exorun.sim.speech import Grammar, Intent
 from exorun.sim.world import SimWorld
 from exorun.types import Params, keyed_rng
 
@@ -87,9 +93,11 @@ class SimulatedParticipant(BaseParticipant):
         self._oracle_path = oracle_path
         self._memory: dict[str, dict[str, Any]] = {}  # label → the utterance line written for it
         self._rated: dict[str, dict[str, Any]] = {}  # label → the rating line written for it
+        self._answers: dict[str, dict[str, Any]] = {}  # label (…/Q1) → the answer line written for it
         if oracle_path is not None and oracle_path.exists():
+            kept = {"rated": self._rated, "clarify": self._answers}
             for line in read_jsonl(oracle_path, check=check_oracle):
-                (self._rated if line.get("event") == "rated" else self._memory)[line["label"]] = line
+                kept.get(line.get("event", ""), self._memory)[line["label"]] = line
         self._oracle: JsonlWriter | None = None  # opened at the first utterance: a refused session writes nothing
         self._felt_mark = -math.inf  # the rig's clock when the walk being felt began
 
@@ -168,6 +176,39 @@ class SimulatedParticipant(BaseParticipant):
         )
         return text
 
+    def clarify(self, question: str, current: Params, label: str) -> Utterance:
+        """The answer to a question asked back about the request just made (`label`: …/Q1)."""
+        text = self.answer(question, label)
+        if self.voice is None:
+            return Utterance(text=text)
+        return Utterance(audio=self.voice.synthesize(text), intended_text=text)
+
+    def answer(self, question: str, label: str) -> str:
+        """The words of the answer; what it answered goes to the oracle. An answer already in the
+        oracle (a resumed session asking again what the kill interrupted) is given again."""
+        if label in self._answers:
+            return str(self._answers[label]["text"])
+        kind = question_kind(question)
+        said = self._request_of(label)
+        rng = keyed_rng(self._world.seed, "clarify", label)
+        meant = Intent(**said["intended"]) if said is not None else Intent("none", "none", "none")
+        if kind != "repeat" and meant.parameter == "none" and said is not None:
+            meant = self._think_again(said, rng)
+        # An answer is short: no comparison with the walk before, no task named.
+        text = self._grammar.say(meant, rng, style=self._speech.style())
+        self._remember_answer(
+            label,
+            {
+                "label": label,
+                "event": "clarify",
+                "question": question,
+                "kind": kind,
+                "answered": meant.to_dict(),
+                "text": text,
+            },
+        )
+        return text
+
     def finish(self, session_id: str) -> dict[str, Any] | None:
         if self._oracle is not None:
             self._oracle.close()
@@ -205,6 +246,27 @@ class SimulatedParticipant(BaseParticipant):
         """Written before the words are returned (the oracle is the person's memory)."""
         self._write(line)
         self._memory[label] = line
+
+    def _request_of(self, label: str) -> dict[str, Any] | None:
+        """The utterance line of the request a question is about: the iteration's last attempt
+        (a re-prompt's, `…/R2`, when the first ones were not heard)."""
+        base = label.split("/Q")[0]
+        attempts = [k for k in self._memory if k == base or k.startswith(base + "/R")]
+        if not attempts:
+            return None
+        return self._memory[max(attempts, key=lambda k: int(k.rsplit("/R", 1)[1]) if "/R" in k else 0)]
+
+    def _think_again(self, said: dict[str, Any], rng: Any) -> Intent:
+        """Asked what it meant by a vague request, the person weighs the walk's errors again, and
+        at its own `p_vague` still cannot say."""
+        felt = Params.from_dict(said["felt"])
+        preferred = Params.from_dict(said["hidden"]["preferred"])
+        loss = felt_loss(felt, preferred, self._perception)
+        return choose_intent(loss, felt, preferred, rng, self._speech).intent
+
+    def _remember_answer(self, label: str, line: dict[str, Any]) -> None:
+        self._write(line)
+        self._answers[label] = line
 
     def _remember_rating(self, label: str, line: dict[str, Any]) -> None:
         """What the rated walk felt like: after a resume, the next utterance is about it. A rating
@@ -252,6 +314,16 @@ class SimulatedParticipant(BaseParticipant):
     def regret(self, task: str, params: Params) -> float:
         """Simulation-only, after the fact: Likert points lost against the session's hidden optimum."""
         return felt_loss(params, self._today[task], self._perception).total
+
+
+def question_kind(question: str) -> str:
+    """What a question asked back asks, from its words, as the person hears them."""
+    words = question.lower()
+    if "again" in words or "repeat" in words:
+        return "repeat"
+    if "timing" in words or "strength" in words:
+        return "parameter"
+    return "direction"
 
 
 def _parse(label: str) -> tuple[int, int, int]:

@@ -1,0 +1,110 @@
+"""The offline language interpreter (`model=nlp`): the meaning of the request from its words, the
+context fields as the rules interpreter reads them (`exorun.interpret.rules.read_context`)."""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, replace
+
+import exorun.interpret.nlp.lexicon as lx
+from exorun.interpret.base import InterpreterInput, InterpreterOutput
+from exorun.interpret.nlp.lexicon import load_lexicon
+from exorun.interpret.nlp.meaning import read_clause
+from exorun.interpret.nlp.numbers import amounts
+from exorun.interpret.nlp.reading import Reading, combine
+from exorun.interpret.nlp.text import clauses, load_pipeline, tokenise
+from exorun.interpret.rules import PitchThresholds, RulesSettings, exertion_for, read_context
+from exorun.interpret.schema import validate_interpretation
+from exorun.interpret.values import propose_values
+from exorun.settings import Wiring, boolean, number
+
+
+class NlpInterpreter:
+    """Built once per session: loading spaCy and its lemma tables takes a second or two, each
+    interpretation then a fraction of a millisecond."""
+
+    name = "nlp"
+
+    def __init__(
+        self, thresholds: PitchThresholds | None = None, *, min_confidence: float = 0.4, use_wordnet: bool = True
+    ):
+        t0 = time.perf_counter()
+        self.th = thresholds or PitchThresholds()
+        self.min_confidence = min_confidence
+        self.lexicon = load_lexicon(use_wordnet)
+        self.nlp = load_pipeline()
+        self.known = {*self.lexicon.descriptors, *lx.QUANTITIES}
+        self.load_s = time.perf_counter() - t0
+
+    def check(self) -> None:
+        """Offline: nothing to reach."""
+
+    def read(self, transcript: str) -> Reading:
+        """The intent of a transcript alone."""
+        tokens = tokenise(self.nlp, transcript, self.known)
+        parts = clauses(tokens)
+        readings = [read_clause(c, self.lexicon) for c in parts]
+        return combine(parts, readings, tokens, amounts(transcript), self.min_confidence)
+
+    def context(self, request: InterpreterInput, notes: list[str]) -> dict[str, str]:
+        """The rules' context fields; a non-finite pitch (a sensor fault that should have been refused
+        upstream) gives an unknown task rather than the rules' reading of NaN as a descent."""
+        if math.isfinite(request.pelvis_pitch_deg):
+            return read_context(request, self.th, notes)
+        notes.append(f"pelvis pitch {request.pelvis_pitch_deg!r} is not finite: task unknown")
+        fields = read_context(replace(request, pelvis_pitch_deg=0.0, frame=None), self.th, [])
+        return {
+            **fields,
+            "locomotion_task": "unknown",
+            "terrain_grade": "none",
+            "exertion_demand": exertion_for("unknown", request.transcript),
+        }
+
+    def interpret(self, request: InterpreterInput) -> InterpreterOutput:
+        t0 = time.perf_counter()
+        reading = self.read(request.transcript)
+        notes = list(reading.notes)
+        reply: dict[str, object] = {
+            "parameters_to_change": reading.parameters,
+            "direction": reading.direction,
+            **self.context(request, notes),
+        }
+        if request.ask_values:
+            proposed = propose_values(
+                reading.parameters,
+                reading.direction,
+                request.transcript,
+                request.current,
+                request.exemplar,
+                size=reading.size,
+                amounts=reading.amounts,
+            )
+            reply["scale_pct"], reply["delay_s"] = proposed.scale_pct, proposed.delay_s
+        interpretation = validate_interpretation(reply)
+        meta = {"name": self.name, "lexicon": self.lexicon.source}
+        return InterpreterOutput(
+            interpretation,
+            time.perf_counter() - t0,
+            tuple(notes),
+            meta=meta,
+            confidence=reading.confidence,
+            clarify=reading.clarify,
+        )
+
+
+@dataclass(frozen=True, kw_only=True)
+class NlpSettings(RulesSettings):
+    """`model=nlp`: the rules' pitch thresholds, and how sure a reading must be to act on."""
+
+    KIND = "nlp"
+
+    min_confidence: float = number(0.0, 1.0)  # below this the reading is "none", with a question to ask
+    wordnet: bool = boolean()  # widen the seed concepts with the WordNet-derived table
+
+    def build(self, wiring: Wiring) -> NlpInterpreter:  # type: ignore[override]
+        return NlpInterpreter(
+            PitchThresholds(self.slope_deg, self.gentle_deg, self.moderate_deg, self.steep_deg),
+            min_confidence=self.min_confidence,
+            use_wordnet=self.wordnet,
+        )
