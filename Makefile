@@ -15,6 +15,7 @@ bench:
 	python3 bench/bench_vlm.py
 	python3 bench/bench_hardware.py
 	python3 bench/bench_speech.py
+	python3 bench/asr_ablation.py
 	python3 bench/bench_loop.py
 
 lint:

@@ -1,5 +1,6 @@
-"""Speech benchmark (issue 6): faster-whisper tiny.en int8 latency and real-time factor on a
-≈4 s espeak-ng utterance, and the end-to-end latency from the end of speech to parameters
+"""Speech benchmark (issues 6, 14): faster-whisper tiny.en int8 latency and real-time factor on a
+≈4 s espeak-ng utterance, with the decoding of conf/asr/whisper.yaml against the defaults before
+issue 14 (the baseline, measured in the same run), and the end-to-end latency from the end of speech to parameters
 applied (ASR → VLM client against the fake Ollama server on 127.0.0.1 → F3 → device).
 
     python bench/bench_speech.py
@@ -14,6 +15,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import yaml
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
@@ -24,7 +26,8 @@ from exorun.interpret.base import InterpreterInput
 from exorun.interpret.clients import OllamaChat, RetryPolicy
 from exorun.interpret.guarded import VlmInterpreter
 from exorun.interpret.rules import RulesInterpreter
-from exorun.perception.asr import Utterance, WhisperSpeech
+from exorun.perception.asr import Utterance, WhisperSettings, WhisperSpeech
+from exorun.settings import Wiring
 from exorun.sim.device import SimExo
 from exorun.sim.render import render_scene
 from exorun.sim.voice import EspeakVoice
@@ -40,20 +43,30 @@ def ms(values, q):
     return float(np.percentile(values, q)) * 1e3
 
 
+def configured() -> WhisperSpeech:
+    """Whisper as `asr=whisper` configures it by default."""
+    values = yaml.safe_load((Path(__file__).resolve().parent.parent / "conf" / "asr" / "whisper.yaml").read_text())
+    values.pop("_target_")
+    return WhisperSettings.load(values).build(Wiring())
+
+
 def main() -> None:
     print(f"machine: {platform.machine()}, {os.cpu_count()} cores, python {platform.python_version()}")
-    audio = EspeakVoice(speed_wpm=150, seed=0).synthesize(TEXT)
-    asr = WhisperSpeech(None, compute_type="int8", beam_size=1)
-    asr.listen(Utterance(audio=audio))  # warm
-    lat = []
-    for _ in range(N):
-        heard = asr.listen(Utterance(audio=audio))
-        lat.append(heard.meta["latency_s"])
-    rtf = np.asarray(lat) / audio.duration_s
-    print(f"\nASR: faster-whisper tiny.en int8, beam 1, CPU; utterance {audio.duration_s:.1f} s (espeak-ng)")
-    print(f"  audio duration (real time)       : {audio.duration_s * 1e3:7.0f} ms   (baseline)")
-    print(f"  transcription latency            : median {ms(lat, 50):5.0f} ms  p90 {ms(lat, 90):5.0f} ms")
-    print(f"  real-time factor                 : median {np.median(rtf):.3f}  (target ≤ 0.2)   heard: {heard.text!r}")
+    audio = EspeakVoice(speed_wpm=150, snr_db=20.0, pad_s=0.3, seed=0).synthesize(TEXT)
+    print(f"\nASR: faster-whisper tiny.en int8, CPU; utterance {audio.duration_s:.1f} s (espeak-ng, 20 dB SNR)")
+    print(f"  audio duration (real time)       : {audio.duration_s * 1e3:7.0f} ms")
+    before = WhisperSpeech(None, beam_size=1, without_timestamps=False, temperature_fallback=True)
+    for label, asr in (("defaults before issue 14 (baseline)", before), ("conf/asr/whisper.yaml", configured())):
+        asr.listen(Utterance(audio=audio))  # warm
+        lat = []
+        for _ in range(N):
+            heard = asr.listen(Utterance(audio=audio))
+            lat.append(heard.meta["latency_s"])
+        rtf = np.asarray(lat) / audio.duration_s
+        print(f"  {label}:")
+        print(f"    transcription latency          : median {ms(lat, 50):5.0f} ms  p90 {ms(lat, 90):5.0f} ms")
+        print(f"    real-time factor               : median {np.median(rtf):.3f}  (target ≤ 0.2)")
+        print(f"    heard                          : {heard.text!r}")
 
     world = SimWorld(Body(4.0, {}), seed=0)
     frame = render_scene("stair_ascent", "indoor", 0, "b", size=448)

@@ -110,7 +110,7 @@ def test_every_component_option_names_settings_that_hydra_can_instantiate(make_c
         ("framework.loop=1", "framework.loop"),
         ("bandit.credit=none", "bandit.credit"),
         ("participant.espeak.speed_wpm=10", "participant.espeak.speed_wpm"),
-        ("participant.espeak.noise_dbfs=3", "participant.espeak.noise_dbfs"),
+        ("participant.espeak.snr_db=-40", "participant.espeak.snr_db"),
         ("participant.voice=festival", "participant.voice"),
     ],
 )

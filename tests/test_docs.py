@@ -58,7 +58,9 @@ def test_the_project_stands_alone():
         "".join(parts) for parts in (("../", "shared"), ("DESIGN", ".md"), ("thesis", ".txt"), ("STYLE", ".md"))
     )
     files = [*repo.glob("*.md"), *repo.glob("docs/*.md"), *repo.glob("protocols/*"), *repo.rglob("exorun/**/*.py")]
-    for path in [*files, *repo.glob("tests/*.py"), *repo.glob("bench/*")]:
+    for path in [*files, *repo.glob("tests/*.py"), *repo.rglob("bench/**/*")]:
+        if not path.is_file() or path.suffix in (".png", ".npz", ".pdf"):  # folders and figures carry no words
+            continue
         text = path.read_text(encoding="utf-8", errors="replace")
         for word in outside:
             assert word not in text, f"{path.relative_to(repo)} refers to {word}"

@@ -63,3 +63,15 @@ def resample(audio: Audio, rate_hz: int = WHISPER_RATE_HZ) -> Audio:
     g = gcd(int(audio.rate_hz), int(rate_hz))
     out = resample_poly(audio.samples, rate_hz // g, int(audio.rate_hz) // g).astype(np.float32)
     return Audio(out, rate_hz)
+
+
+def active_level_dbfs(audio: Audio, frame_s: float = 0.02, floor_db: float = 30.0) -> float:
+    """The level of the speech itself: the RMS over the 20 ms frames within `floor_db` of the
+    loudest one, so pauses and leading silence do not lower it (as ITU-T P.56's active level)."""
+    n = max(1, round(frame_s * audio.rate_hz))
+    frames = audio.samples[: len(audio.samples) // n * n].reshape(-1, n).astype(np.float64)
+    if frames.size == 0:
+        return audio.rms_dbfs()
+    power = np.mean(np.square(frames), axis=1)
+    loud = power >= power.max() * 10 ** (-floor_db / 10)
+    return 10 * float(np.log10(max(float(np.mean(power[loud])), 1e-12)))
