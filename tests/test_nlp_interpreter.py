@@ -232,13 +232,23 @@ def test_config_group_builds_it(make_cfg):
 
 
 def test_settings_refuse_bad_keys():
-    good = {"slope_deg": 2.5, "gentle_deg": 2.5, "moderate_deg": 5.0, "steep_deg": 8.0, "wordnet": True}
+    good = {
+        "slope_deg": 2.5,
+        "gentle_deg": 2.5,
+        "moderate_deg": 5.0,
+        "steep_deg": 8.0,
+        "wordnet": True,
+        "embedding": False,
+        "embedding_gate": 0.7,
+    }
     with pytest.raises(ConfigError, match="min_confidence"):
         NlpSettings.load({**good, "min_confidence": 1.5})
     with pytest.raises(ConfigError, match="wordnet"):
         NlpSettings.load({**good, "min_confidence": 0.4, "wordnet": "yes"})
     with pytest.raises(ConfigError, match="not a setting"):
         NlpSettings.load({**good, "min_confidence": 0.4, "temperature": 0.0})
+    with pytest.raises(ConfigError, match="embedding_gate"):
+        NlpSettings.load({**good, "min_confidence": 0.4, "embedding_gate": -0.1})
 
 
 def test_min_confidence_turns_unsure_readings_into_questions():

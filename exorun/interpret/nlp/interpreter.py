@@ -6,9 +6,12 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING
 
 import exorun.interpret.nlp.lexicon as lx
 from exorun.interpret.base import InterpreterInput, InterpreterOutput
+from exorun.interpret.nlp.fusion import Probabilities, consults, fuse
+from exorun.interpret.nlp.head import load_head
 from exorun.interpret.nlp.lexicon import load_lexicon
 from exorun.interpret.nlp.meaning import read_clause
 from exorun.interpret.nlp.numbers import amounts
@@ -19,33 +22,72 @@ from exorun.interpret.schema import validate_interpretation
 from exorun.interpret.values import propose_values
 from exorun.settings import Wiring, boolean, number
 
+if TYPE_CHECKING:
+    from exorun.interpret.nlp.embedding import SentenceEncoder
+    from exorun.interpret.nlp.head import IntentHead
+
 
 class NlpInterpreter:
     """Built once per session: loading spaCy and its lemma tables takes a second or two, each
-    interpretation then a fraction of a millisecond."""
+    interpretation then a fraction of a millisecond. With `embedding`, the sentence-embedding model
+    is loaded here too (seconds, once per process), never lazily at a first unsure sentence, so no
+    interpretation's latency or outcome depends on when the model happened to load."""
 
     name = "nlp"
 
     def __init__(
-        self, thresholds: PitchThresholds | None = None, *, min_confidence: float = 0.4, use_wordnet: bool = True
+        self,
+        thresholds: PitchThresholds | None = None,
+        *,
+        min_confidence: float = 0.4,
+        use_wordnet: bool = True,
+        embedding: bool = False,
+        embedding_gate: float = 0.4,
     ):
         t0 = time.perf_counter()
         self.th = thresholds or PitchThresholds()
         self.min_confidence = min_confidence
+        self.embedding_gate = embedding_gate
         self.lexicon = load_lexicon(use_wordnet)
         self.nlp = load_pipeline()
         self.known = {*self.lexicon.descriptors, *lx.QUANTITIES}
+        self.encoder: SentenceEncoder | None = None
+        self.head: IntentHead | None = None
+        if embedding:
+            from exorun.interpret.nlp.embedding import load_encoder  # torch/transformers only when asked for
+
+            self.head = load_head()
+            self.encoder = load_encoder()
         self.load_s = time.perf_counter() - t0
 
     def check(self) -> None:
         """Offline: nothing to reach."""
 
-    def read(self, transcript: str) -> Reading:
-        """The intent of a transcript alone."""
+    def structured(self, transcript: str, min_confidence: float) -> Reading:
+        """The structured reader's intent of a transcript alone."""
         tokens = tokenise(self.nlp, transcript, self.known)
         parts = clauses(tokens)
         readings = [read_clause(c, self.lexicon) for c in parts]
-        return combine(parts, readings, tokens, amounts(transcript), self.min_confidence)
+        return combine(parts, readings, tokens, amounts(transcript), min_confidence)
+
+    def second_opinion(self, transcript: str) -> Probabilities:
+        """The embedding head's probabilities of the seven classes (needs `embedding`)."""
+        if self.encoder is None or self.head is None:
+            raise RuntimeError("second_opinion needs NlpInterpreter(embedding=True)")
+        return self.head.probabilities(self.encoder.encode(transcript))
+
+    def read(self, transcript: str) -> Reading:
+        """The intent of a transcript alone: the structured reading, fused with the head's when unsure."""
+        if self.encoder is None or not transcript.strip():
+            return self.structured(transcript, self.min_confidence)
+        # Without its threshold, an unsure reading keeps its candidate for the fusion to weigh.
+        candidate = self.structured(transcript, 0.0)
+        if not consults(candidate, self.embedding_gate):
+            # The cut only changes readings below min_confidence; spare the second pass otherwise.
+            if candidate.confidence >= self.min_confidence:
+                return candidate
+            return self.structured(transcript, self.min_confidence)
+        return fuse(candidate, self.second_opinion(transcript), self.min_confidence)
 
     def context(self, request: InterpreterInput, notes: list[str]) -> dict[str, str]:
         """The rules' context fields; a non-finite pitch (a sensor fault that should have been refused
@@ -83,6 +125,8 @@ class NlpInterpreter:
             reply["scale_pct"], reply["delay_s"] = proposed.scale_pct, proposed.delay_s
         interpretation = validate_interpretation(reply)
         meta = {"name": self.name, "lexicon": self.lexicon.source}
+        if self.encoder is not None:
+            meta["embedding"] = self.encoder.source
         return InterpreterOutput(
             interpretation,
             time.perf_counter() - t0,
@@ -101,10 +145,14 @@ class NlpSettings(RulesSettings):
 
     min_confidence: float = number(0.0, 1.0)  # below this the reading is "none", with a question to ask
     wordnet: bool = boolean()  # widen the seed concepts with the WordNet-derived table
+    embedding: bool = boolean()  # a sentence-embedding head's second opinion on unsure readings
+    embedding_gate: float = number(0.0, 1.0)  # readings at least this confident never consult the head
 
     def build(self, wiring: Wiring) -> NlpInterpreter:  # type: ignore[override]
         return NlpInterpreter(
             PitchThresholds(self.slope_deg, self.gentle_deg, self.moderate_deg, self.steep_deg),
             min_confidence=self.min_confidence,
             use_wordnet=self.wordnet,
+            embedding=self.embedding,
+            embedding_gate=self.embedding_gate,
         )
