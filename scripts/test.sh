@@ -12,7 +12,7 @@ if ! command -v espeak-ng >/dev/null 2>&1; then
     fi
 fi
 # A non-editable install: the CLI tests run the installed `exorun` from other directories.
-python3 -m pip install --quiet ".[test]"
+python3 -m pip install --quiet ".[test,embedding]"
 python3 -m ruff check .
 # pytest exits 5 when it collects no tests; with `set -e` that fails the run, as it should.
 python3 -m pytest -q "$@"

@@ -495,7 +495,9 @@ def test_an_exorun_sigkilled_around_a_clarified_iteration_resumes_exactly(tmp_pa
 
     from tests.conftest import exorun_cmd
 
-    common = ("model=nlp", "user=p2", "seed=10", "tracking=none", "track.laps=1", "ui.progress=false")
+    # The dev split: development data only (the held-out split is for measuring the interpreter).
+    common = ("model=nlp", "participant.speech_split=dev", "user=p2", "seed=2", "tracking=none", "track.laps=1")
+    common = (*common, "ui.progress=false")
 
     def exorun(*args):
         return subprocess.run([*exorun_cmd(), *args], cwd=tmp_path, capture_output=True, text=True, timeout=300)
@@ -515,3 +517,65 @@ def test_an_exorun_sigkilled_around_a_clarified_iteration_resumes_exactly(tmp_pa
 
     assert stable(read_jsonl(tmp_path / "k" / "interactions.jsonl")) == stable(ref)
     assert read_jsonl(tmp_path / "k" / "oracle.jsonl") == read_jsonl(tmp_path / "ref" / "oracle.jsonl")
+
+
+# -- with the real offline interpreter (model=nlp) ------------------------------------------------
+@pytest.fixture(scope="module")
+def nlp():
+    from exorun.interpret.nlp.interpreter import NlpInterpreter
+
+    return NlpInterpreter()
+
+
+class Reading:
+    """The real interpreter, keyed like the scripted one (the step passes each transcript through)."""
+
+    name = "nlp"
+
+    def __init__(self, nlp):
+        self.nlp, self.keys = nlp, []
+
+    def check(self):
+        pass
+
+    def interpret(self, request):
+        self.keys.append(request.key)
+        return self.nlp.interpret(request)
+
+
+def _run_nlp(nlp, participant):
+    from exorun.session.step import IterationStep, Position, Stamp
+
+    policy, device = Policy(), Device()
+    step = IterationStep(participant, Reading(nlp), policy, device, trial_walk_s=1.0, clarify=ON)
+    at = Position(1, "ramp_ascent", 1, 1, 2, Params(15.0, 0.15), 0.0, None)
+    return step.run(at, Stamp("sid", "p1", "f3", 0)), policy
+
+
+def test_nlp_a_timing_complaint_is_asked_about_the_timing_and_more_completes_it(nlp):
+    participant = Asked("the timing feels off", ["more"])
+    _stepped, policy = _run_nlp(nlp, participant)
+    assert [q for q, _ in participant.questions] == ["Earlier or later in the step?"]
+    assert [(i.parameters_to_change, i.direction) for i in policy.proposed] == [("delay", "increase")]
+
+
+def test_nlp_a_change_of_one_unsaid_part_is_asked_which_and_keeps_its_direction(nlp):
+    participant = Asked("either the strength or the timing, it needs to go up", ["the timing"])
+    _stepped, policy = _run_nlp(nlp, participant)
+    assert [q for q, _ in participant.questions] == ["The strength of the push, or its timing?"]
+    assert [(i.parameters_to_change, i.direction) for i in policy.proposed] == [("delay", "increase")]
+
+
+def test_nlp_a_vague_complaint_is_asked_which_part_not_to_repeat_itself(nlp):
+    participant = Asked("it feels off", ["it's the push, it's too weak"])
+    _stepped, policy = _run_nlp(nlp, participant)
+    assert [q for q, _ in participant.questions] == ["The strength of the push, or its timing?"]
+    assert [(i.parameters_to_change, i.direction) for i in policy.proposed] == [("scale", "increase")]
+
+
+def test_an_answer_that_was_not_heard_gets_the_same_question_again(nlp):
+    participant = Asked("the timing feels off", ["", "later"])
+    stepped, policy = _run_nlp(nlp, participant)
+    assert [q for q, _ in participant.questions] == ["Earlier or later in the step?"] * 2
+    assert [(i.parameters_to_change, i.direction) for i in policy.proposed] == [("delay", "increase")]
+    assert [c.trigger for c in stepped.interaction.clarifications] == ["interpreter", "not_heard"]

@@ -29,7 +29,7 @@ def _run(capsys, *argv: str) -> tuple[int, dict | None, str]:
 def test_a_clear_request_prints_one_json_line_with_the_six_fields_and_no_question(capsys):
     code, out, err = _run(capsys, "--text", "could you make it a bit stronger please", "model=nlp")
     assert code == 0, err
-    assert FIELDS <= set(out["interpretation"])
+    assert set(out["interpretation"]) >= FIELDS
     validate_interpretation(out["interpretation"])
     assert (out["interpretation"]["parameters_to_change"], out["interpretation"]["direction"]) == ("scale", "increase")
     assert out["clarify"] is None and 0.0 <= out["confidence"] <= 1.0 and out["interpreter"] == "nlp"
@@ -65,6 +65,7 @@ def test_pitch_and_the_current_setting_reach_the_interpreter(capsys):
         (["--text", "x", "model=nope"], "available: nlp"),
         (["--text", "x", "--frame", "/nonexistent.png"], "--frame"),
         (["--wav", "/nonexistent.wav"], "--wav"),
+        (["--text", "x", "track=null"], "track=null"),
     ],
 )
 def test_bad_input_is_one_line_naming_what_and_exit_2(capsys, argv, names):
@@ -100,3 +101,9 @@ def test_a_spoken_wav_is_transcribed_with_the_recognisers_confidence(tmp_path):
     assert out["asr"]["ok"] is True and "avg_logprob" in out["asr"] and "no_speech_prob" in out["asr"]
     assert "strong" in out["transcript"].lower()
     assert (out["interpretation"]["parameters_to_change"], out["interpretation"]["direction"]) == ("scale", "decrease")
+
+
+def test_a_garbled_console_line_is_read_not_a_traceback(capsys):
+    code, out, err = _run(capsys, "--text", "\udcff more", "model=nlp")
+    assert code == 0, err
+    assert "characters that are not text were replaced" in out["notes"]

@@ -153,9 +153,9 @@ def test_confidence_is_lower_for_vague_than_for_clear_requests(nlp):
     [
         ("the timing feels odd", "direction"),  # timing named, which way unclear
         ("sometimes it's early, sometimes it's late", "direction"),
-        ("stronger but earlier", "direction"),
+        ("stronger but earlier", "parameter"),  # which to change now: its answer names one, and its way
         ("either the strength or the timing, it needs to go up", "parameter"),
-        ("it feels weird", "repeat"),
+        ("it feels weird", "parameter"),  # something should change: asking which part gets an answer
         ("what's for lunch", "repeat"),
         ("that's perfect", None),  # content: nothing to ask
         ("keep it like that", None),
@@ -255,3 +255,12 @@ def test_min_confidence_turns_unsure_readings_into_questions():
     strict = NlpInterpreter(min_confidence=0.99)
     r = strict.read("it's too weak")
     assert (r.parameters, r.direction, r.clarify) == ("none", "none", "direction")
+
+
+def test_a_runaway_transcript_is_cut_and_read_in_milliseconds(nlp):
+
+    t0 = time.perf_counter()
+    out = nlp.interpret(InterpreterInput("more " * 20000, 0.0, None, Params(15.0, 0.15)))
+    assert time.perf_counter() - t0 < 5.0  # uncut, this took about 26 s
+    assert any("cut to its first" in n for n in out.notes)
+    assert (out.interpretation.parameters_to_change, out.interpretation.direction) == ("scale", "increase")

@@ -292,7 +292,9 @@ def validate(cfg: DictConfig) -> None:
     if voice not in (None, "espeak"):
         raise ConfigError(f"`participant.voice` = {voice!r}; choose null or espeak.")
     if OmegaConf.select(cfg, "participant.espeak") is not None:
-        settings(cfg, "participant.espeak")
+        espeak = settings(cfg, "participant.espeak")
+        if voice == "espeak":  # espeak-ng is asked for its voices only where it speaks
+            espeak.check_installed()  # type: ignore[attr-defined]
     _cross_group(cfg, parts)
     if cfg.participant.kind == "simulated":
         _validate_simulated_user(cfg)
@@ -471,7 +473,7 @@ def compose_config(overrides: Sequence[str]) -> DictConfig:
                 return compose("config", overrides=list(overrides))
         with initialize_config_dir(config_dir=str(SOURCE_CONF), version_base="1.3"):
             return compose("config", overrides=list(overrides))
-    except (HydraException, OmegaConfBaseException) as exc:
+    except (HydraException, OmegaConfBaseException, ValueError) as exc:  # ValueError: e.g. `track=null`
         # Hydra's own message names the group and lists the available choices.
         message = str(exc).split("Config search path:")[0]
         head, _, options = message.partition("Available options")

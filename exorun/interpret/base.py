@@ -8,7 +8,6 @@ from typing import Any, Protocol
 from exorun.interpret.schema import Interpretation
 from exorun.types import Frame, Params
 
-
 # What an unclear request is missing: "direction" (stronger or weaker? earlier or later?),
 # "parameter" (the strength or the timing?), "repeat" (nothing usable was understood).
 CLARIFY_KINDS = ("direction", "parameter", "repeat")

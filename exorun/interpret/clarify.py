@@ -34,7 +34,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from exorun.interpret.base import CLARIFY_KINDS, InterpreterOutput
-from exorun.interpret.schema import Interpretation
+from exorun.interpret.schema import DIRECTIONS, PARAMETERS, Interpretation
 from exorun.settings import Settings, boolean, integer, number, probability
 
 # The ASR measures a question may rest on, as `Heard.meta` names them.
@@ -122,6 +122,22 @@ def missing(interpretation: Interpretation) -> str:
     return "repeat"
 
 
+def understood_part(out: InterpreterOutput) -> Interpretation:
+    """What an unclear reply did understand: an interpreter that withholds an unsure reading (it says
+    "none") may name the part it was sure of in `meta["understood"]` (e.g. the timing, without a
+    direction), so the question asks for the rest and a reply like "more" completes that part."""
+    part = out.meta.get("understood") if isinstance(out.meta, Mapping) else None
+    i = out.interpretation
+    if not isinstance(part, Mapping) or (i.parameters_to_change, i.direction) != ("none", "none"):
+        return i
+    parameter, direction = part.get("parameters_to_change"), part.get("direction")
+    return dataclasses.replace(
+        i,
+        parameters_to_change=parameter if parameter in PARAMETERS else "none",
+        direction=direction if direction in DIRECTIONS else "none",
+    )
+
+
 def decide(out: InterpreterOutput, asr: Mapping[str, Any], s: ClarifySettings) -> Question | None:
     """The question to ask before a policy step is spent on `out`, or None: clear enough."""
     if not s.enabled or out.no_change:  # the guard's fallback is the operator's notice, not the participant's
@@ -129,40 +145,56 @@ def decide(out: InterpreterOutput, asr: Mapping[str, Any], s: ClarifySettings) -
     doubt = asr_doubt(asr, s)
     if doubt is not None:
         return question("repeat", out.interpretation, doubt)
+    seen = understood_part(out)
     if out.clarify is not None:
         # An interpreter naming no known kind still doubted its reading: the request is asked again.
         kind = out.clarify if out.clarify in CLARIFY_KINDS else "repeat"
-        return question(kind, out.interpretation, "interpreter")
+        if kind == "direction" and seen.parameters_to_change == "none":
+            kind = "parameter"  # "stronger or weaker?" presumes the strength: ask which part first
+        return question(kind, seen, "interpreter")
     if out.confidence < s.min_confidence:
-        return question(missing(out.interpretation), out.interpretation, "confidence")
+        return question(missing(seen), seen, "confidence")
     return None
 
 
 def combine(kind: str, before: InterpreterOutput, answer: InterpreterOutput) -> InterpreterOutput:
     """What is understood once `answer` replied to a question of `kind` about `before`.
 
-    "repeat": the answer is the request. Otherwise the answer supplies what it names, and the
-    rest (the other of parameter and direction, the task context, absolute values it does not
-    give) stays as understood before. The answer's doubt about a part `before` had settled is
-    dropped ("more" is a full reply to "stronger or weaker?" though it names no parameter); a part
-    neither utterance gave is still asked about."""
+    "repeat": the answer is the request. Otherwise the answer supplies what it names — a parameter
+    it says (not one its interpreter only assumed: a bare "more" answering "earlier or later?" is
+    about the timing, though alone it would be read as strength, `meta["parameter_said"] = False`),
+    its direction — and the rest (task context, absolute values it does not give) stays as
+    understood before. The answer's doubt about
+    a part `before` had settled is dropped; a part neither utterance gave is still asked about.
+    The two utterances agree by construction, so their confidences combine as independent
+    evidence: 1 − (1 − c_before)(1 − c_answer)."""
     if kind == "repeat":
         return answer
-    b, a = before.interpretation, answer.interpretation
+    b, a = understood_part(before), understood_part(answer)
+    assumed = isinstance(answer.meta, Mapping) and answer.meta.get("parameter_said") is False
+    if kind == "direction" and b.parameters_to_change != "none" and (assumed or a.parameters_to_change == "none"):
+        parameter = b.parameters_to_change
+    else:
+        parameter = a.parameters_to_change if a.parameters_to_change != "none" else b.parameters_to_change
     merged = dataclasses.replace(
         b,
-        parameters_to_change=a.parameters_to_change if a.parameters_to_change != "none" else b.parameters_to_change,
+        parameters_to_change=parameter,
         direction=a.direction if a.direction != "none" else b.direction,
         scale_pct=a.scale_pct if a.scale_pct is not None else b.scale_pct,
         delay_s=a.delay_s if a.delay_s is not None else b.delay_s,
     )
     doubt = answer.clarify
     settled = {"parameter": b.parameters_to_change != "none", "direction": b.direction != "none"}
-    if doubt is not None and settled.get(doubt, False):
+    if doubt is not None and (settled.get(doubt, False) or missing(merged) == "repeat"):
         doubt = None
     if doubt is None and missing(merged) != "repeat":
         doubt = missing(merged)
-    return dataclasses.replace(answer, interpretation=merged, clarify=doubt)
+    confidence = 1.0 - (1.0 - _unit(before.confidence)) * (1.0 - _unit(answer.confidence))
+    return dataclasses.replace(answer, interpretation=merged, clarify=doubt, confidence=round(confidence, 4))
+
+
+def _unit(value: float) -> float:
+    return min(max(float(value), 0.0), 1.0) if math.isfinite(value) else 0.0
 
 
 def _finite(value: Any) -> bool:

@@ -23,7 +23,15 @@ from typing import Any
 from exorun.device.base import Device
 from exorun.frameworks.base import Decision, Policy, likert_reward
 from exorun.interpret.base import Interpreter, InterpreterInput, InterpreterOutput
-from exorun.interpret.clarify import ClarifySettings, Question, asr_summary, combine, decide, question
+from exorun.interpret.clarify import (
+    ClarifySettings,
+    Question,
+    asr_summary,
+    combine,
+    decide,
+    question,
+    understood_part,
+)
 from exorun.metrics.episodes import SATISFIED
 from exorun.perception.asr import Heard, TextSpeech
 from exorun.perception.audio import Audio
@@ -198,9 +206,9 @@ class IterationStep:
         while due is not None and len(exchange) < self.clarify.max_questions:
             lab = f"{label}/Q{len(exchange) + 1}"
             heard, audio = self.hear_answer(due, request.current, lab)
-            if not heard.ok:  # nothing usable came back: the next question asks for it again
+            if not heard.ok:  # nothing usable came back: the same question again (its answer, not the request)
                 exchange.append(_exchange(due, heard, audio, None))
-                due = question("repeat", out.interpretation, "not_heard")
+                due = question(due.kind, understood_part(out), "not_heard")
                 continue
             answer = self.interpreter.interpret(dataclasses.replace(request, transcript=heard.text, key=lab))
             exchange.append(_exchange(due, heard, audio, answer))

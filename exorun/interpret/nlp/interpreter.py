@@ -105,8 +105,9 @@ class NlpInterpreter:
 
     def interpret(self, request: InterpreterInput) -> InterpreterOutput:
         t0 = time.perf_counter()
-        reading = self.read(request.transcript)
-        notes = list(reading.notes)
+        transcript, notes = _readable(request.transcript)
+        reading = self.read(transcript)
+        notes += reading.notes
         reply: dict[str, object] = {
             "parameters_to_change": reading.parameters,
             "direction": reading.direction,
@@ -124,7 +125,11 @@ class NlpInterpreter:
             )
             reply["scale_pct"], reply["delay_s"] = proposed.scale_pct, proposed.delay_s
         interpretation = validate_interpretation(reply)
-        meta = {"name": self.name, "lexicon": self.lexicon.source}
+        meta: dict[str, object] = {"name": self.name, "lexicon": self.lexicon.source}
+        if reading.defaulted:  # a bare "more": the parameter was assumed, not said (an answer keeps the asked one)
+            meta["parameter_said"] = False
+        if reading.understood != ("none", "none"):  # the part of an unclear request that was understood
+            meta["understood"] = dict(zip(("parameters_to_change", "direction"), reading.understood, strict=True))
         if self.encoder is not None:
             meta["embedding"] = self.encoder.source
         return InterpreterOutput(
@@ -135,6 +140,24 @@ class NlpInterpreter:
             confidence=reading.confidence,
             clarify=reading.clarify,
         )
+
+
+# Longer than anyone says between two walks: a pasted document or a runaway transcript is cut here,
+# so one interpretation stays milliseconds (the reader is linear in tokens, but not cheap per token).
+MAX_TRANSCRIPT_CHARS = 600
+
+
+def _readable(transcript: str) -> tuple[str, list[str]]:
+    """The transcript as the reader takes it: characters UTF-8 cannot carry (a lone surrogate from a
+    garbled console line) replaced, and cut to `MAX_TRANSCRIPT_CHARS`; notes say what was done."""
+    notes = []
+    clean = transcript.encode("utf-8", "replace").decode("utf-8")
+    if clean != transcript:
+        notes.append("characters that are not text were replaced")
+    if len(clean) > MAX_TRANSCRIPT_CHARS:
+        notes.append(f"transcript cut to its first {MAX_TRANSCRIPT_CHARS} of {len(clean)} characters")
+        clean = clean[:MAX_TRANSCRIPT_CHARS]
+    return clean, notes
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -36,6 +36,11 @@ class Reading:
     size: int  # 0 small, 1 plain, 2 large
     amounts: dict[str, float]  # step sizes the speaker said: "scale" in percent, "delay" in seconds
     notes: tuple[str, ...]
+    # Unresolved readings only: the part that *was* understood — (parameter, direction), "none" where
+    # not — so the clarifying question asks for the rest and an answer such as "more" completes it.
+    understood: tuple[str, str] = ("none", "none")
+    # The parameter was not said but assumed (a bare "more" is taken as strength).
+    defaulted: bool = False
 
 
 def _inherit(clauses: Sequence[Clause], readings: list[ClauseReading]) -> None:
@@ -74,27 +79,43 @@ def _confidence(net: float, mass: float) -> float:
     return 0.0 if mass == 0 else a / (a + _SATURATION) * a / mass
 
 
-def _unresolved(readings: list[ClauseReading], scores: dict[str, tuple[float, float]], unclear: bool) -> Reading:
-    """No parameter moves: why not, and what to ask."""
+def _unresolved(
+    readings: list[ClauseReading], scores: dict[str, tuple[float, float]], unclear: bool, direction: str
+) -> Reading:
+    """No parameter moves: why not, what was understood, and what to ask."""
     named = {p for p, (_, mass) in scores.items() if mass > 0}
     mentions = set().union(*(r.mentions for r in readings)) if readings else set()
     vague = any(r.vague for r in readings)
     content = any(r.content for r in readings)
     if unclear:
-        return _none(CONFLICT_CONFIDENCE, "parameter", "a change asked, but of which parameter is unclear")
+        note = "a change asked, but of which parameter is unclear"
+        return _none(CONFLICT_CONFIDENCE, "parameter", note, ("none", direction))
     if named:
-        return _none(CONFLICT_CONFIDENCE, "direction", f"contradicting cues for {', '.join(sorted(named))}")
+        only = next(iter(named)) if len(named) == 1 else "both"
+        note = f"contradicting cues for {', '.join(sorted(named))}"
+        return _none(CONFLICT_CONFIDENCE, "direction", note, (only, "none"))
     if content and not vague:
         return _none(CONTENT_CONFIDENCE, None, "content: no change wanted")
     if len(mentions) == 1 and not content:
-        return _none(CONFLICT_CONFIDENCE, "direction", f"{next(iter(mentions))} named without a direction")
+        (mention,) = mentions
+        return _none(CONFLICT_CONFIDENCE, "direction", f"{mention} named without a direction", (mention, "none"))
     if vague:
-        return _none(VAGUE_CONFIDENCE, "repeat", "a complaint with nothing to act on")
+        # "It feels off": something should change, unsaid what; asking which part gets a reply that
+        # names it, where "say that again" would only get the same complaint again.
+        return _none(VAGUE_CONFIDENCE, "parameter", "a complaint with nothing to act on")
     return _none(NOTHING_CONFIDENCE, "repeat", "nothing about the assistance understood")
 
 
-def _none(confidence: float, clarify: str | None, note: str) -> Reading:
-    return Reading("none", "none", confidence, clarify, 1, {}, (note,))
+def _none(
+    confidence: float, clarify: str | None, note: str, understood: tuple[str, str] = ("none", "none")
+) -> Reading:
+    return Reading("none", "none", confidence, clarify, 1, {}, (note,), understood)
+
+
+def _sign_of(cues: Sequence[Cue]) -> str:
+    """The direction the cues agree on, or "none"."""
+    net = sum(c.sign for c in cues)
+    return "increase" if net > 0 else "decrease" if net < 0 else "none"
 
 
 def combine(
@@ -125,11 +146,12 @@ def combine(
     moving = {p: (net, mass) for p, (net, mass) in scores.items() if abs(net) >= 0.3}
     notes = tuple(f"{c.word}→{p}{'+' if c.sign > 0 else '-'}({c.kind})" for p, c in bound)
     if not moving:
-        return _unresolved(readings, scores, unclear and not bound)
+        return _unresolved(readings, scores, unclear and not bound, _sign_of(cues))
     confidence = min(_confidence(net, mass) for net, mass in moving.values())
     if any(t.lemma in HEDGES for t in tokens):
         confidence *= _HEDGE_FACTOR
-    if defaulted and len({p for p, _ in bound}) == 1:
+    assumed = defaulted and len({p for p, _ in bound}) == 1
+    if assumed:
         confidence *= _DEFAULT_FACTOR
     signs = {p: 1 if net > 0 else -1 for p, (net, _) in moving.items()}
     if len(moving) == 2:
@@ -137,13 +159,17 @@ def combine(
         agree = signs["scale"] == signs["delay"]
         direction = ("increase" if signs["scale"] > 0 else "decrease") if agree else "none"
         if not agree:
-            # One direction field only: stronger-and-earlier cannot be said in the schema.
-            return Reading("both", "none", 0.5, "direction", size_of(tokens), {}, (*notes, "directions differ"))
+            # One direction field only: stronger-and-earlier cannot be said in the schema, so the
+            # question is which of the two to change now (its answer names one, and its direction).
+            return Reading("both", "none", 0.5, "parameter", size_of(tokens), {}, (*notes, "directions differ"))
     else:
         ((parameters, sign),) = signs.items()
         direction = "increase" if sign > 0 else "decrease"
     if confidence < min_confidence:
         kind = "direction" if len(moving) == 1 else "parameter"
-        return Reading("none", "none", confidence, kind, 1, {}, (*notes, f"unsure ({confidence:.2f})"))
+        unsure = (*notes, f"unsure ({confidence:.2f})")
+        return Reading("none", "none", confidence, kind, 1, {}, unsure, (parameters, "none"))
     said = {a.parameter: a.value for a in reversed(amounts)}
-    return Reading(parameters, direction, round(confidence, 3), None, size_of(tokens), said, notes)
+    return Reading(
+        parameters, direction, round(confidence, 3), None, size_of(tokens), said, notes, defaulted=assumed
+    )
