@@ -21,6 +21,7 @@ import os
 import platform
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -98,9 +99,32 @@ def build_asr(protocol: dict[str, Any], arm: dict[str, Any]) -> WhisperSpeech:
     return WhisperSpeech(arm.get("model"), compute_type="int8", cpu_threads=threads, **options)
 
 
-def score(name: str, accent: str, snr: Any, texts: list[str], heard: list[Any]) -> Cell:
+Reader = Callable[[str], tuple[str, str]]
+
+
+def intent_reader(model: str) -> Reader:
+    """(parameter, direction) as the interpreter `model` reads a text: survival compares its
+    reading of the words meant with its reading of the words heard."""
+    if model == "rules":
+        return parse_intent
+    import exorun.app.cli  # noqa: F401  (registers the resolvers the config uses)
+    from exorun.app.config import compose_config
+    from exorun.app.factory import build_interpreter
+    from exorun.interpret.base import InterpreterInput
+    from exorun.types import Params
+
+    interpreter = build_interpreter(compose_config([f"model={model}", "tracking=none"]))
+
+    def read(text: str) -> tuple[str, str]:
+        got = interpreter.interpret(InterpreterInput(text, 0.0, None, Params(15.0, 0.15))).interpretation
+        return str(got.parameters_to_change), str(got.direction)
+
+    return read
+
+
+def score(name: str, accent: str, snr: Any, texts: list[str], heard: list[Any], read: Reader) -> Cell:
     hyps = [h.text for h in heard]
-    survived = [parse_intent(t) == parse_intent(h) for t, h in zip(texts, hyps, strict=True)]
+    survived = [read(t) == read(h) for t, h in zip(texts, hyps, strict=True)]
     rtfs = [float(h.meta.get("rtf", 0.0)) for h in heard]
     return Cell(
         arm=name,
@@ -118,7 +142,9 @@ def score(name: str, accent: str, snr: Any, texts: list[str], heard: list[Any]) 
     )
 
 
-def run(protocol: dict[str, Any], arms: list[dict], accents: list[str], snrs: list[Any], texts: list[str]) -> list:
+def run(
+    protocol: dict[str, Any], arms: list[dict], accents: list[str], snrs: list[Any], texts: list[str], read: Reader
+) -> list:
     """Each clip is heard by every arm back to back, so a load spike from another process on the
     machine slows all arms alike instead of whichever arm happened to be running."""
     audio = synthesize(protocol, accents, snrs, texts)
@@ -134,7 +160,7 @@ def run(protocol: dict[str, Any], arms: list[dict], accents: list[str], snrs: li
                 for name, asr in asrs.items():
                     heard.setdefault((name, accent, snr), []).append(asr.listen(Utterance(audio=clip)))
                     progress.advance(task)
-    return [score(name, accent, snr, texts, got) for (name, accent, snr), got in sorted_cells(heard, asrs)]
+    return [score(name, accent, snr, texts, got, read) for (name, accent, snr), got in sorted_cells(heard, asrs)]
 
 
 def sorted_cells(heard: dict, asrs: dict) -> list:
@@ -184,8 +210,14 @@ def group_by(cells: list[Cell]) -> dict[tuple[str, Any], list[Cell]]:
 
 
 def write_cells(cells: list[Cell], out: Path, stem: str, meta: dict[str, Any]) -> None:
+    """`<stem>.json` and `.csv`. A cell's `lost` pairs (words meant, transcript) are written for the
+    dev split only: held-out phrasings never reach the repository, where people developing the
+    interpreter could read them."""
     out.mkdir(parents=True, exist_ok=True)
     rows = [asdict(c) for c in cells]
+    if meta.get("split") != "dev":
+        for row in rows:
+            del row["lost"]
     (out / f"{stem}.json").write_text(json.dumps({"meta": meta, "cells": rows}, indent=1))
     with (out / f"{stem}.csv").open("w", newline="") as f:
         keys = [k for k in rows[0] if k not in ("rtfs", "lost")]
@@ -259,6 +291,7 @@ def parse_args() -> argparse.Namespace:
     p.add_argument("--accents", help="comma-separated subset of the protocol's accents")
     p.add_argument("--snr", help="comma-separated subset of the protocol's SNRs")
     p.add_argument("--out", type=Path, default=DEFAULT_OUT)
+    p.add_argument("--intent-by", help="the interpreter whose reading survival compares (default: the protocol's)")
     return p.parse_args()
 
 
@@ -270,10 +303,11 @@ def main() -> None:
     accents = args.accents.split(",") if args.accents else protocol["accents"]
     snrs = [float(s) for s in args.snr.split(",")] if args.snr else protocol["snr_db"]
     split, texts = phrases(protocol, args.tune, args.n)
-    meta = {**machine(), "protocol": relative(args.protocol), "split": split, "n": len(texts)}
+    intent_by = args.intent_by or protocol.get("intent_by", "rules")
+    meta = {**machine(), "protocol": relative(args.protocol), "split": split, "n": len(texts), "intent_by": intent_by}
     console.print(f"[bold]{protocol['name']}[/] on the {split} split, {len(texts)} utterances per cell; {meta}")
     t0 = time.perf_counter()
-    cells = run(protocol, arms, accents, snrs, texts)
+    cells = run(protocol, arms, accents, snrs, texts, intent_reader(intent_by))
     meta["wall_s"] = round(time.perf_counter() - t0, 1)
     meta["load_avg_after"] = machine()["load_avg_1_5_15"]
     console.print(cell_table(cells, f"cells ({split}, synthetic voices)"))

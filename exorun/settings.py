@@ -203,6 +203,7 @@ class Wiring:
     world: Any = None  # exorun.sim.world.SimWorld, where something simulated reads it
     transport: Any = None  # an httpx transport for the VLM clients (tests)
     bandit: Any = None  # the `bandit` group's settings, for the frameworks that learn with it
+    participant: str = ""  # the participant's id (`user.id`), for a simulated participant's own voice
 
 
 @dataclass(frozen=True, kw_only=True)

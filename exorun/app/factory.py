@@ -9,6 +9,7 @@ participant and tracker, which draw on several groups at once."""
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -133,7 +134,8 @@ def build_voice(cfg: DictConfig) -> Any:
     """The simulated participant's espeak-ng voice (`participant.voice=espeak`), or None: text."""
     if cfg.participant.get("voice") != "espeak":
         return None
-    return settings(cfg, "participant.espeak").build(wiring(cfg))
+    # the participant id is part of the voice's draws: two participants of one seed sound apart
+    return settings(cfg, "participant.espeak").build(replace(wiring(cfg), participant=str(cfg.user.id)))
 
 
 def build_device(cfg: DictConfig, world: SimWorld | None, run_dir: Path) -> Any:

@@ -7,11 +7,16 @@ come back as `Heard(ok=False)` so the session re-prompts instead of taking a pol
 
 from __future__ import annotations
 
+import hashlib
+import os
 import re
+import shutil
+import tempfile
 import time
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Protocol
+from typing import Any, ClassVar, Protocol, Self
 
 from exorun.errors import ConfigError
 from exorun.perception.audio import WHISPER_RATE_HZ, Audio, resample
@@ -99,17 +104,47 @@ def base_model_path(cache: Path | None = None) -> str:
     src1, src2 = (Path(str(p.__file__)).parent / "data" for p in (part1, part2))
     out = (cache or Path.home() / ".cache" / "exorun") / "whisper-base"
     halves = (src1 / "model.bin.part1", src2 / "model.bin.part2")
-    size = sum(h.stat().st_size for h in halves)
-    if not (out / "model.bin").exists() or (out / "model.bin").stat().st_size != size:
-        out.mkdir(parents=True, exist_ok=True)
-        tmp = out / "model.bin.tmp"
-        with tmp.open("wb") as joined:
-            for half in halves:
-                joined.write(half.read_bytes())
-        for name in ("config.json", "tokenizer.json", "vocabulary.json"):
-            (out / name).write_bytes((src2 / name).read_bytes())
-        tmp.replace(out / "model.bin")  # last: a half-written model is never taken for a whole one
+    join_model(halves, [src2 / name for name in ("config.json", "tokenizer.json", "vocabulary.json")], out)
     return str(out)
+
+
+def _sha256(paths: Iterable[Path]) -> str:
+    digest = hashlib.sha256()
+    for path in paths:
+        with path.open("rb") as f:
+            while chunk := f.read(1 << 20):
+                digest.update(chunk)
+    return digest.hexdigest()
+
+
+def _write_atomically(path: Path, chunks: Iterable[Path]) -> None:
+    """`path` as the files `chunks` joined, through a temporary file of its own in the same folder
+    and os.replace: parallel jobs never write into one file, and a half-written one is never seen."""
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as joined:
+            for chunk in chunks:
+                with chunk.open("rb") as f:
+                    shutil.copyfileobj(f, joined, 1 << 20)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def join_model(halves: Sequence[Path], extras: Sequence[Path], out: Path) -> None:
+    """`out/model.bin` = the halves joined, beside copies of `extras`. A model is taken as built
+    only when its content hash is the halves' combined sha256 (a file of the right size but the
+    wrong bytes, from an interrupted or interleaved join, is rebuilt) and every extra matches."""
+    model = out / "model.bin"
+    want = _sha256(halves)
+    same = [(out / e.name).exists() and (out / e.name).read_bytes() == e.read_bytes() for e in extras]
+    if all(same) and model.exists() and _sha256([model]) == want:
+        return
+    out.mkdir(parents=True, exist_ok=True)
+    for extra in extras:
+        _write_atomically(out / extra.name, [extra])
+    _write_atomically(model, halves)  # last: a model is complete once its model.bin is there
 
 
 def model_path(model: str | None) -> str:
@@ -302,6 +337,25 @@ class WhisperSettings(TextSpeechSettings):
     no_speech_threshold: float = number(0.0, 1.0)
     min_avg_logprob: float = number(-20.0, 0.0)
     source: AudioSourceSettings = section(AudioSourceSettings)  # noqa: RUF009 (a dataclasses.field)
+
+    # What decoding was before issue 14 added these keys: faster-whisper's own defaults
+    # (timestamps, temperatures 0.0…1.0 as fallback, no prompt, no hotwords), CTranslate2's threads.
+    LEGACY: ClassVar[dict[str, Any]] = {
+        "without_timestamps": False,
+        "temperature_fallback": True,
+        "initial_prompt": None,
+        "hotwords": None,
+    }
+
+    @classmethod
+    def load(cls, values: Mapping[str, Any], unset: Iterable[str] = ()) -> Self:
+        """A run directory from before issue 14 has none of the decoding keys it added: it
+        resumes decoding as it did then (`exorun resume=` takes no overrides)."""
+        values = dict(values)
+        if not any(k in values for k in cls.LEGACY):
+            values.update(cls.LEGACY)
+            values.setdefault("cpu_threads", 0)  # the old config's value: CTranslate2's default
+        return super().load(values, unset)
 
     def audio_source(self) -> Any:
         return self.source.build(Wiring())

@@ -130,7 +130,7 @@ class SimulatedParticipant(BaseParticipant):
         text = self.speak(current, label)
         if self.voice is None:
             return Utterance(text=text)
-        return Utterance(audio=self.voice.synthesize(text), intended_text=text)
+        return Utterance(audio=self.voice.synthesize(text, key=label), intended_text=text)
 
     def speak(self, current: Params, label: str) -> str:
         """The words for the setting `current` just walked; the meaning goes to the oracle.
@@ -181,7 +181,7 @@ class SimulatedParticipant(BaseParticipant):
         text = self.answer(question, label)
         if self.voice is None:
             return Utterance(text=text)
-        return Utterance(audio=self.voice.synthesize(text), intended_text=text)
+        return Utterance(audio=self.voice.synthesize(text, key=label), intended_text=text)
 
     def answer(self, question: str, label: str) -> str:
         """The words of the answer; what it answered goes to the oracle. An answer already in the

@@ -4,10 +4,13 @@ as they would in a study.
 
 A voice is one of espeak-ng's English accents (or a list the participant's accent is drawn
 from), a speaking rate and a pitch (fixed, or a [min, max] range drawn per utterance), and room
-noise at a signal-to-noise ratio relative to the speech's own active level. Every draw for an
-utterance comes from a generator keyed by (seed, accent, label, words), so an utterance in a
-session — a resumed one included — is heard as exactly the same audio. The voices are
-synthetic: espeak-ng's formant synthesis, not recordings of people."""
+noise at a signal-to-noise ratio relative to the speech's own active level. A participant's
+accent is drawn by (seed, participant id), so two participants of one seed need not sound alike.
+Every draw for an utterance comes from a generator keyed by (seed, participant id, accent, key,
+words), where `key` is the utterance's label as the session names it (`…/R1` for a re-prompt,
+`…/Q1` for an answer to a question asked back): the same words said again on a re-prompt sound
+different, while an utterance in a session — a resumed one included — is heard as exactly the
+same audio. The voices are synthetic: espeak-ng's formant synthesis, not recordings of people."""
 
 from __future__ import annotations
 
@@ -85,7 +88,9 @@ class EspeakVoice:
         snr_db: float | None = 30.0,
         pad_s: float = 0.0,
         seed: int = 0,
+        speaker: str = "",
     ):
+        """`speaker`: the participant id, part of every draw ("": the seed alone)."""
         self.exe = shutil.which("espeak-ng")
         if self.exe is None:
             raise ConfigError(
@@ -93,16 +98,20 @@ class EspeakVoice:
                 "(scripts/test.sh installs it for the tests)."
             )
         accents = (voice,) if isinstance(voice, str) else tuple(voice)
-        # A person has one accent: drawn once from the list, by the session's seed.
-        self.voice = accents[int(keyed_rng(seed, "accent").integers(len(accents)))]
+        self.speaker = speaker
+        # A person has one accent: drawn once from the list, by the session's seed and who they are.
+        self.voice = accents[int(keyed_rng(seed, *self._who(), "accent").integers(len(accents)))]
         self.speed_wpm, self.pitch = _span(speed_wpm), _span(pitch)
         self.snr_db, self.pad_s, self.seed = snr_db, pad_s, seed
+
+    def _who(self) -> tuple[str, ...]:
+        return (self.speaker,) if self.speaker else ()
 
     def spoken(self, text: str, key: str = "") -> tuple[Spoken, np.random.Generator]:
         """The rate, pitch and noise of `text`, and the generator its noise comes from. `key`
         (the utterance's label, `…/R1` for a re-prompt) lets the same words said again sound
         different, as a person's would, while staying the same on a resume."""
-        rng = keyed_rng(self.seed, self.voice, *([key] if key else []), text)
+        rng = keyed_rng(self.seed, *self._who(), self.voice, *([key] if key else []), text)
         speed = int(rng.integers(self.speed_wpm[0], self.speed_wpm[1] + 1))
         pitch = int(rng.integers(self.pitch[0], self.pitch[1] + 1))
         return Spoken(self.voice, speed, pitch, self.snr_db), rng
@@ -128,27 +137,45 @@ class EspeakVoice:
 # -- `participant.espeak` ----------------------------------------------------------------------------
 
 
-@functools.cache  # one `espeak-ng --voices` per process, however often the config is checked
-def installed_voices() -> frozenset[str] | None:
-    """espeak-ng's voice names (None when espeak-ng is not installed: checked when built)."""
+def _espeak_rows(exe: str, listing: str) -> list[list[str]]:
+    """The rows of `espeak-ng --voices[=variant]`; a broken espeak-ng is a ConfigError saying so."""
+    try:
+        out = subprocess.run([exe, listing], check=True, capture_output=True, text=True, timeout=30).stdout
+    except (subprocess.CalledProcessError, subprocess.TimeoutExpired, OSError) as exc:
+        why = f"exit status {exc.returncode}" if isinstance(exc, subprocess.CalledProcessError) else type(exc).__name__
+        raise ConfigError(
+            f"participant.voice=espeak: `espeak-ng {listing}` failed ({why}), so its voices cannot be checked: "
+            "reinstall espeak-ng (apt-get install --reinstall espeak-ng espeak-ng-data), "
+            "or pass participant.voice=null for text feedback."
+        ) from None
+    return [row for row in (line.split() for line in out.splitlines()[1:]) if len(row) > 4]
+
+
+@functools.cache  # one listing per process, however often the config is checked
+def installed_voices() -> tuple[frozenset[str], frozenset[str]] | None:
+    """espeak-ng's voices — language, name and file name (`gmw/en-US`) — and its variants (`f3`,
+    the file names `espeak-ng --voices=variant` lists under `!v/`); None when espeak-ng is not
+    installed (refused when the voice is built)."""
     exe = shutil.which("espeak-ng")
     if exe is None:
         return None
-    out = subprocess.run([exe, "--voices"], check=True, capture_output=True, text=True, timeout=30).stdout
-    rows = [line.split() for line in out.splitlines()[1:]]
-    return frozenset(name for row in rows if len(row) > 4 for name in (row[1], row[3]))
+    voices = frozenset(name for row in _espeak_rows(exe, "--voices") for name in (row[1], row[3], row[4]))
+    variants = frozenset(row[4].removeprefix("!v/") for row in _espeak_rows(exe, "--voices=variant"))
+    return voices, variants
+
+
+def is_installed(name: str, voices: frozenset[str], variants: frozenset[str]) -> bool:
+    """An espeak-ng voice spec: a voice, or `voice+variant` (`en-us+f3`)."""
+    voice, plus, variant = name.partition("+")
+    return voice in voices and (not plus or variant in variants)
 
 
 def check_accents(key: str, value: Any) -> str | tuple[str, ...]:
-    """One espeak-ng voice name, or a non-empty list of them."""
+    """One espeak-ng voice name, or a non-empty list of them (installed: `EspeakSettings.check_installed`)."""
     names = (value,) if isinstance(value, str) else value
     if not isinstance(names, Sequence) or not names:
         raise ConfigError(f"`{key}` must be an espeak-ng voice name or a list of them, got {value!r}")
     names = tuple(check_text(key, n) for n in names)
-    known = installed_voices()
-    unknown = [n for n in names if known is not None and n not in known]
-    if unknown:
-        raise ConfigError(f"`{key}`: espeak-ng has no voice {', '.join(unknown)} (see `espeak-ng --voices=en`).")
     return value if isinstance(value, str) else names
 
 
@@ -197,7 +224,21 @@ class EspeakSettings(Settings):
             values.setdefault("pad_s", 0.0)
         return super().load(values, unset)
 
+    def check_installed(self) -> Self:
+        """Every accent is an installed espeak-ng voice: asked only where the voice is used
+        (`participant.voice=espeak`), so a text-only run never runs espeak-ng."""
+        known = installed_voices()
+        names = (self.voice,) if isinstance(self.voice, str) else self.voice
+        unknown = [n for n in names if known is not None and not is_installed(n, *known)]
+        if unknown:
+            raise ConfigError(
+                f"`{self.key('voice')}`: espeak-ng has no voice {', '.join(unknown)} "
+                "(see `espeak-ng --voices=en`; a variant: `espeak-ng --voices=variant`)."
+            )
+        return self
+
     def build(self, wiring: Wiring) -> EspeakVoice:
+        self.check_installed()
         return EspeakVoice(
             voice=self.voice,
             speed_wpm=self.speed_wpm,
@@ -205,4 +246,5 @@ class EspeakSettings(Settings):
             snr_db=self.snr_db,
             pad_s=self.pad_s,
             seed=wiring.seed,
+            speaker=wiring.participant,
         )

@@ -106,9 +106,7 @@ def _unresolved(
     return _none(NOTHING_CONFIDENCE, "repeat", "nothing about the assistance understood")
 
 
-def _none(
-    confidence: float, clarify: str | None, note: str, understood: tuple[str, str] = ("none", "none")
-) -> Reading:
+def _none(confidence: float, clarify: str | None, note: str, understood: tuple[str, str] = ("none", "none")) -> Reading:
     return Reading("none", "none", confidence, clarify, 1, {}, (note,), understood)
 
 
@@ -170,6 +168,4 @@ def combine(
         unsure = (*notes, f"unsure ({confidence:.2f})")
         return Reading("none", "none", confidence, kind, 1, {}, unsure, (parameters, "none"))
     said = {a.parameter: a.value for a in reversed(amounts)}
-    return Reading(
-        parameters, direction, round(confidence, 3), None, size_of(tokens), said, notes, defaulted=assumed
-    )
+    return Reading(parameters, direction, round(confidence, 3), None, size_of(tokens), said, notes, defaulted=assumed)
