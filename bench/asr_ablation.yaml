@@ -2,6 +2,10 @@
 # intent through espeak-ng's English accents and room noise. Run: python3 bench/asr_ablation.py
 # (docs/speech.md). Cells: every arm × accent × SNR; each cell hears the same utterances.
 name: asr_ablation
+# Intent survival: the interpreter reads the words meant and the words heard the same way
+# (parameter and direction). nlp is the interpreter a session would use; rules reads far fewer
+# of the meant phrasings at all, and two "none" readings count as a survival.
+intent_by: nlp
 utterances:
   source: grammar            # exorun.sim.speech.corpus(split, n, seed)
   tune: {split: dev, n: 12, seed: 1}       # options are chosen on this split only (--tune)

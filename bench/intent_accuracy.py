@@ -24,13 +24,12 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from hydra import compose, initialize_config_dir, initialize_config_module
 from omegaconf import DictConfig
 from rich.console import Console
 from rich.table import Table
 
 import exorun.app.cli  # noqa: F401  (registers the resolvers the config uses)
-from exorun.app.config import SOURCE_CONF, conf_is_packaged
+from exorun.app.config import compose_config
 from exorun.app.factory import build_interpreter
 from exorun.interpret.base import Interpreter, InterpreterInput
 from exorun.sim.speech import PARAMETERS, Composed, Intent, composed_corpus
@@ -62,14 +61,9 @@ class Scored:
         return self.parameter_ok and self.direction_ok
 
 
-def load_config(model: str) -> DictConfig:
+def load_config(model: str, overrides: Iterable[str] = ()) -> DictConfig:
     """The config the `exorun` command composes (`exorun.app.cli.config_path`), with `model=<name>`."""
-    overrides = [f"model={model}", "tracking=none"]
-    if conf_is_packaged():
-        with initialize_config_module("exorun.conf", version_base="1.3"):
-            return compose("config", overrides=overrides)
-    with initialize_config_dir(config_dir=str(SOURCE_CONF), version_base="1.3"):
-        return compose("config", overrides=overrides)
+    return compose_config([f"model={model}", "tracking=none", *overrides])
 
 
 def score(interpreter: Interpreter, utterances: Iterable[Composed], split: str) -> list[Scored]:
@@ -147,17 +141,18 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--n", type=int, default=1000, help="utterances per split")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--model", default="rules", help="the `model` config group (rules: offline)")
+    parser.add_argument("--set", action="append", default=[], help="a config override, e.g. model.embedding=true")
     parser.add_argument(
         "--phrases", type=Path, help="score a labelled JSONL phrase set instead (tests/data/everyday_phrasings.jsonl)"
     )
     args = parser.parse_args(argv)
     console = Console(highlight=False)
-    interpreter = build_interpreter(load_config(args.model))
+    interpreter = build_interpreter(load_config(args.model, args.set))
     interpreter.check()
     if args.phrases is not None:
         console.print(
             f"[bold]Hand-written phrase set[/bold] {args.phrases} (labelled by its writer; measurement only), "
-            f"model={args.model}."
+            f"model={args.model} {' '.join(args.set)}."
         )
         utterances = phrase_set(args.phrases)
         start = time.perf_counter()
@@ -166,7 +161,7 @@ def main(argv: list[str] | None = None) -> None:
     for split in ("dev", "heldout") if args.split == "both" else (args.split,):
         console.print(
             f"[bold]Synthetic corpus[/bold] (exorun.sim.speech, not recorded speech): {split} split, "
-            f"n={args.n}, seed={args.seed}, model={args.model}. "
+            f"n={args.n}, seed={args.seed}, model={args.model} {' '.join(args.set)}. "
             + (
                 "The heldout split is measurement only: never used to develop or tune the interpreter."
                 if split == "heldout"
