@@ -13,6 +13,7 @@ from exorun.errors import ConfigError
 from exorun.interpret.base import CLARIFY_KINDS, Exemplar, InterpreterInput
 from exorun.interpret.nlp.interpreter import NlpInterpreter, NlpSettings
 from exorun.interpret.nlp.numbers import amounts
+from exorun.interpret.nlp.text import normalise
 from exorun.interpret.rules import RulesInterpreter
 from exorun.interpret.schema import Interpretation, schema_errors
 from exorun.sim.render import render_scene
@@ -199,6 +200,48 @@ def test_malformed_input(nlp):
     assert ask(nlp, "\x00\u202e!!??").clarify == "repeat"
     assert intent(nlp, "TOO STRONG!!!") == ("scale", "decrease")
     assert intent(nlp, "its to strong") == ("scale", "decrease")  # casual spelling
+
+
+# What a small speech recogniser writes for the words meant (homophones, near-misses, split and merged
+# words): written for these tests from general knowledge of such errors, not copied from any transcript.
+@pytest.mark.parametrize(
+    ("heard", "expected"),
+    [
+        ("it's way to week today", ("scale", "increase")),  # too weak
+        ("the assist feels two week", ("scale", "increase")),
+        ("a little less a cyst, please", ("scale", "decrease")),  # assist
+        ("Let's assistance, please.", ("scale", "decrease")),  # less assistance
+        ("Let us strength a bit.", ("scale", "decrease")),
+        ("less assist and please", ("scale", "decrease")),  # assistance, split
+        ("Last boost, please.", ("scale", "decrease")),
+        ("not enough moves", ("scale", "increase")),  # boost
+        ("less tork please", ("scale", "decrease")),
+        ("make it wicker", ("scale", "decrease")),  # weaker
+        ("it's knot strong enough", ("scale", "increase")),
+        ("it feels too win", ("scale", "increase")),  # wimpy
+        ("it comes on to lay", ("delay", "decrease")),  # too late
+        ("it's a bit to fest", ("delay", "increase")),  # too fast
+        ("weight for me", ("delay", "increase")),  # wait
+        ("it kicks into early", ("delay", "increase")),  # in too, merged
+    ],
+)
+def test_speech_recognition_errors_are_repaired(nlp, heard, expected):
+    assert intent(nlp, heard) == expected
+
+
+@pytest.mark.parametrize(
+    "text",
+    [
+        "a week ago it felt fine",
+        "the last push was better",
+        "let's push it back a bit",
+        "i lost weight",
+        "let me lay it down",
+        "the latter was better",
+    ],
+)
+def test_a_word_that_makes_sense_where_it_is_heard_is_kept(text):
+    assert normalise(text) == text
 
 
 def test_deterministic(nlp):

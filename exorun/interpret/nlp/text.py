@@ -30,6 +30,68 @@ _REPAIRS: tuple[tuple[str, str], ...] = (
     (r"(\d)\s*ms\b", r"\1 millisecond"),
     (r"\bper cent\b", "percent"),
 )
+
+# Words a small speech recogniser (Whisper tiny.en) hears in place of the domain's own: homophones and
+# near-misses ("too week", "a cyst", "let's assistance"), split or merged words ("assist and"). Each is
+# rewritten only where the word as heard makes no sense in feedback on walking assistance: after a word
+# that calls for a describing word ("too", "so", "is", "feels", "a bit"), before an amount of waiting,
+# after a quantity or determiner, or (for words with no sense here at all) anywhere. Written from general
+# knowledge of recognition errors; "moves", "win(d)" and "last" were added after reading the errors of the
+# development part of dev-split speech (docs/interpreter.md, which has the measurement).
+_SLOT = (
+    r"(too|to|two|so|very|really|way|bit|little|pretty|quite|be this|be that|is|'s|was|are|feels?|"
+    r"felt|seems?|be|been|getting|not|more|less|overly|of)"
+)
+_AMOUNT = r"(more|less|enough|much|little|the|some|of|a|no)"
+_END = r"\s*(?:[,.!?]|$|please)"
+_ALONE = rf"(?:boost|push|help|moves?){_END}"
+_NOUN_ONLY = r"(assistance|strength|torque|power|force|support|oomph|intensity)"
+_HEARD_AS: tuple[tuple[frozenset[str], str, str], ...] = (  # (words heard, where, what meant)
+    # parameter nouns
+    (words("cyst sist syst"), r"\ba (?:cyst|sist|syst)\b", "assist"),
+    (
+        words("assist"),
+        r"\bassist (?:and|ants|hands?)(?=\s*(?:[,.!?]|$|please|is|was|feels|seems|needs|could|should))",
+        "assistance",
+    ),
+    (words("assistant assistants"), r"\bassistants?\b", "assistance"),
+    (words("tork torc"), r"\bt(?:ork|orc)\b", "torque"),
+    (words("talk torch turk"), rf"\b{_AMOUNT} (?:talk|torch|turk)\b", r"\1 torque"),
+    (words("pushed"), rf"\b{_AMOUNT} pushed\b", r"\1 push"),
+    # "boost" as "moves" (b and m are both made at the lips), "boots", "booze", "boast"
+    (words("move moves boots booze boast"), rf"\b{_AMOUNT} (?:moves?|boots|booze|boast)\b", r"\1 boost"),
+    (words("relay"), r"\brelay\b", "delay"),
+    # "less" heard as "let's"/"let us"/"last" before a parameter noun said alone ("let's assistance",
+    # "last boost, please"); "les" is not English
+    (
+        words("let's lets let last"),
+        rf"\b(?:let's|lets|let us|(?<!the )(?<!that )last) (?={_NOUN_ONLY}\b|{_ALONE})",
+        "less ",
+    ),
+    (words("move moves"), rf"\bless moves?(?={_END})", "less boost"),
+    (words("les"), r"\bles\b", "less"),
+    # describing words where one is called for
+    (words("week weeks wheat"), rf"\b{_SLOT} (?:weeks?|wheat)\b", r"\1 weak"),
+    (words("lay lait layed layte"), rf"\b{_SLOT} (?:lay|lait|layed|layte)\b", r"\1 late"),
+    (words("fest fist"), rf"\b{_SLOT} (?:fest|fist)\b", r"\1 fast"),
+    (words("strung strang"), rf"\b{_SLOT} (?:strung|strang)\b", r"\1 strong"),
+    (words("sun"), rf"\b{_SLOT} sun\b", r"\1 soon"),
+    (
+        words("win wind whimpy wimpey wimpie"),
+        r"\b(too|to|two|so|be this|be that) (?:win|wind|whimpy|wimpey|wimpie)\b",
+        r"\1 wimpy",
+    ),
+    (words("wicker weeker weeka"), r"\b(?:wicker|weeker|weeka)\b", "weaker"),
+    (words("latter layter lader"), r"\b(?<!the )(?:latter|layter|lader)\b", "later"),
+    (words("barley bearly"), r"\b(?:barley|bearly)\b", "barely"),
+    (words("knot"), r"\bknot\b", "not"),
+    (words("lite"), r"\blite\b", "light"),
+    (words("slo"), r"\bslo\b", "slow"),
+    # "wait" heard as "weight" before an amount of waiting
+    (words("weight"), r"\bweight(?= (?:a bit|a little|a moment|a sec|a second|for|until|till|longer))", "wait"),
+)
+_REPAIR_RULES = tuple((re.compile(p), r) for p, r in _REPAIRS)
+_HEARD_RULES = tuple((heard, re.compile(p), r) for heard, p, r in _HEARD_AS)
 # Closed-class words the lemma tables would bend ("as" → "a", "'s" → "have"): kept as spoken.
 _FUNCTION_WORDS = words("as its us was is has does 's 're 'm 've lower hardly barely scarcely only bit most")
 _BOUNDARY_WORDS = words("but and then though although also plus")
@@ -63,8 +125,12 @@ def load_pipeline() -> Language:
 
 def normalise(transcript: str) -> str:
     text = transcript.lower()
-    for pattern, repl in _REPAIRS:
-        text = re.sub(pattern, repl, text)
+    for pattern, repl in _REPAIR_RULES:
+        text = pattern.sub(repl, text)
+    present = set(re.findall(r"[a-z']+", text))
+    for heard, pattern, repl in _HEARD_RULES:  # a rule is tried only if a word it repairs was heard
+        if heard & present:
+            text = pattern.sub(repl, text)
     return text
 
 
@@ -100,8 +166,11 @@ def tokenise(nlp: Language, transcript: str, known: set[str]) -> list[Token]:
             fixed = nlp.get_pipe("lemmatizer").lookups.get_table("lemma_lookup").get(text + "g")
             if fixed:
                 text, lemma = text + "g", fixed
-        if text == "to" and i + 1 < len(doc) and doc[i + 1].lemma_.lower() in known:
-            text = lemma = "too"  # "its to strong": "to" before a describing word is "too"
+        if text in ("to", "two") and i + 1 < len(doc) and doc[i + 1].lemma_.lower() in known:
+            text = lemma = "too"  # "its to strong", "two early": before a describing word it is "too"
+        if text == "into" and i + 1 < len(doc) and doc[i + 1].lemma_.lower() in known:
+            out.append(_token("in", "in", known))  # "it kicks into early": "in too", merged
+            text = lemma = "too"
         out.append(_token(text, lemma, known))
     return out
 
