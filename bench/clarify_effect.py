@@ -102,6 +102,66 @@ def summarise(arm: str, records: Sequence[Interaction]) -> ArmResult:
     )
 
 
+def last_of_episodes(records: Sequence[Interaction]) -> dict[str, list[Interaction]]:
+    """Each participant's episodes, as their last record (where the episode ended)."""
+    episodes: dict[tuple, Interaction] = {}
+    for r in records:
+        key = (r.participant, r.session_id, r.lap, r.task_index, r.episode)
+        if key not in episodes or r.iteration > episodes[key].iteration:
+            episodes[key] = r
+    out: dict[str, list[Interaction]] = {}
+    for (participant, *_), r in sorted(episodes.items(), key=lambda kv: kv[0]):
+        out.setdefault(participant, []).append(r)
+    return out
+
+
+# Per-participant statistics of their episodes (last records), compared on − off.
+PAIRED: tuple[tuple[str, Any], ...] = (
+    ("iterations per episode", lambda eps: _mean([e.iteration for e in eps])),
+    ("satisfied rate", lambda eps: _mean([1.0 if e.likert >= SATISFIED else 0.0 for e in eps])),
+    ("terminal rating (Likert)", lambda eps: _mean([e.likert for e in eps])),
+)
+
+
+def paired(off: Sequence[Interaction], on: Sequence[Interaction]) -> list[dict[str, Any]]:
+    """on − off per statistic, participants as the unit: a participant-bootstrap 95 % CI and the
+    exact sign-flip test of the per-participant differences (the same participants in both arms)."""
+    from exorun.metrics.stats import paired_difference_ci, paired_sign_flip_test
+
+    a, b = last_of_episodes(off), last_of_episodes(on)
+    people = sorted(set(a) & set(b))
+    pairs = [(a[p], b[p]) for p in people]
+    rows = []
+    for name, statistic in PAIRED:
+        estimate, lo, hi = paired_difference_ci(pairs, statistic)
+        diffs = [
+            sb - sa for sa, sb in ((statistic(x), statistic(y)) for x, y in pairs) if sa is not None and sb is not None
+        ]
+        test = paired_sign_flip_test(diffs)
+        rows.append(
+            {
+                "statistic": name,
+                "participants": len(people),
+                "difference": estimate,
+                "ci95": [lo, hi],
+                "p_value": test.p_value,
+                "effect_size_dz": test.effect_size_dz,
+            }
+        )
+    return rows
+
+
+def paired_table(rows: Sequence[dict[str, Any]]) -> str:
+    lines = [f"paired by participant (n = {rows[0]['participants'] if rows else 0}), on − off:"]
+    for r in rows:
+        lo, hi = r["ci95"]
+        ci = "" if lo is None else f" [{lo:+.3f}, {hi:+.3f}]"
+        dz = "—" if r["effect_size_dz"] is None else f"{r['effect_size_dz']:+.2f}"
+        p = "—" if r["p_value"] is None else f"{r['p_value']:.3f}"
+        lines.append(f"  {r['statistic']:<26} {_fmt(r['difference'], '{:+.3f}')}{ci}  p = {p}  d_z = {dz}")
+    return "\n".join(lines)
+
+
 def _mean(values: Sequence[float]) -> float | None:
     return sum(values) / len(values) if values else None
 
@@ -175,14 +235,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     for arm in ARMS:  # a rerun into the same folder starts afresh, never resumes an old arm
         shutil.rmtree(out / arm, ignore_errors=True)
     try:
-        results = [summarise(arm, run_arm(arm, base, frameworks, args.seed, args.cohort, out)) for arm in ARMS]
+        records = {arm: run_arm(arm, base, frameworks, args.seed, args.cohort, out) for arm in ARMS}
     except ExorunError as exc:
         print(f"clarify_effect: {exc}")
         return 2
+    results = [summarise(arm, records[arm]) for arm in ARMS]
+    comparison = paired(records["off"], records["on"])
     title = f"model={args.model} · {','.join(frameworks)} · cohort {args.cohort} · seed {args.seed} · simulated"
     print(title)
     print(table(results))
-    (out / "clarify_effect.json").write_text(json.dumps(_jsonable(results), indent=2) + "\n")
+    print(paired_table(comparison))
+    summary = {"arms": _jsonable(results), "paired": comparison}
+    (out / "clarify_effect.json").write_text(json.dumps(summary, indent=2) + "\n")
     print(f"figure: {figure(results, out / 'clarify_effect.png', title)}")
     return 0
 

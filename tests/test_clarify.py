@@ -579,3 +579,38 @@ def test_an_answer_that_was_not_heard_gets_the_same_question_again(nlp):
     assert [q for q, _ in participant.questions] == ["Earlier or later in the step?"] * 2
     assert [(i.parameters_to_change, i.direction) for i in policy.proposed] == [("delay", "increase")]
     assert [c.trigger for c in stepped.interaction.clarifications] == ["interpreter", "not_heard"]
+
+
+def test_the_effect_bench_pairs_participants_and_tests_their_differences(monkeypatch):
+    """bench/clarify_effect.py: per-participant statistics on − off, a CI and a sign-flip p."""
+    import importlib.util
+    import sys
+    from pathlib import Path
+    from types import SimpleNamespace
+
+    path = Path(__file__).resolve().parent.parent / "bench" / "clarify_effect.py"
+    spec = importlib.util.spec_from_file_location("clarify_effect_under_test", path)
+    bench = importlib.util.module_from_spec(spec)
+    monkeypatch.setitem(sys.modules, spec.name, bench)  # dataclasses look their module up there
+    spec.loader.exec_module(bench)
+
+    def rec(participant, episode, iteration, likert):
+        return SimpleNamespace(
+            participant=participant,
+            session_id=f"s-{participant}",
+            lap=1,
+            task_index=0,
+            episode=episode,
+            iteration=iteration,
+            likert=likert,
+        )
+
+    # Five people, each needing one iteration fewer with asking on (their last record per episode counts).
+    off = [rec(p, e, i, 5) for p in "abcde" for e in (1, 2) for i in (1, 2, 3)]
+    on = [rec(p, e, i, 5) for p in "abcde" for e in (1, 2) for i in (1, 2)]
+    rows = {r["statistic"]: r for r in bench.paired(off, on)}
+    fewer = rows["iterations per episode"]
+    assert fewer["participants"] == 5 and fewer["difference"] == pytest.approx(-1.0)
+    assert fewer["p_value"] == pytest.approx(2 / 2**5)  # all five the same way: the smallest p of n = 5
+    assert rows["terminal rating (Likert)"]["difference"] == 0.0
+    assert "paired by participant (n = 5)" in bench.paired_table(list(rows.values()))
