@@ -180,3 +180,11 @@ def test_config_switch(make_cfg, fused):
     on = build_interpreter(make_cfg("model=nlp", "model.embedding=true"))
     assert isinstance(on, NlpInterpreter) and on.encoder is fused.encoder  # one model per process
     assert on.embedding_gate == on.min_confidence
+
+
+def test_a_fused_reading_withheld_as_none_keeps_the_parameter_it_read_for_the_question():
+    """Like the structured reader: what was read travels in `understood`, so the session asks for the rest."""
+    disputed = fuse(reading("delay", "increase", 0.3), head_says(("none", "none"), 0.95), 0.4)
+    assert (disputed.parameters, disputed.clarify, disputed.understood) == ("none", "direction", ("delay", "none"))
+    unsure = fuse(reading("delay", "increase", 0.3), head_says(("delay", "decrease"), 0.5), 0.9)
+    assert (unsure.parameters, unsure.understood) == ("none", ("delay", "none"))

@@ -63,11 +63,16 @@ def fuse(reading: Reading, head: Probabilities, min_confidence: float) -> Readin
     if parameters == "none":
         # The head cannot tell content from vague: keep the structured reader's question, or, when it
         # had read a change the head disputes, ask which way.
-        clarify = reading.clarify if reading.parameters == "none" else "direction"
-        return Reading("none", "none", confidence, clarify, 1, {}, (*reading.notes, note))
+        if reading.parameters == "none":
+            clarify, understood = reading.clarify, reading.understood
+        else:
+            clarify, understood = "direction", (reading.parameters, "none")
+        return Reading("none", "none", confidence, clarify, 1, {}, (*reading.notes, note), understood)
     if confidence < min_confidence:
+        # As the structured reader withholds an unsure reading: the parameter read travels for the question.
         kind = "parameter" if parameters == "both" else "direction"
-        return Reading("none", "none", confidence, kind, 1, {}, (*reading.notes, note, f"unsure ({confidence:.2f})"))
+        unsure = (*reading.notes, note, f"unsure ({confidence:.2f})")
+        return Reading("none", "none", confidence, kind, 1, {}, unsure, (parameters, "none"))
     moved = ("scale", "delay") if parameters == "both" else (parameters,)
     amounts = {p: v for p, v in reading.amounts.items() if p in moved}
     return replace(
