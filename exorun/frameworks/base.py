@@ -37,6 +37,28 @@ class Policy(Protocol):
         """One rated interaction, exactly as recorded."""
 
 
+class Preempting(Protocol):
+    """A policy that sets a task's assistance at the task's start, before anyone asks (F4).
+
+    The session reads the scene (frame + pelvis pitch, through the interpreter with no words)
+    and asks for the setting to walk the task with; None keeps the setting carried over."""
+
+    def preempt(self, scene: Interpretation, current: Params, label: str) -> Decision | None: ...
+
+
+class Scoring(Protocol):
+    """A policy that can say how likely it was to propose a setting (off-policy evaluation).
+
+    Every decision of such a policy records `detail["propensity"]`: the probability with which
+    the proposed setting was chosen, given what the policy knew then."""
+
+    def action_probability(
+        self, interpretation: Interpretation, current: Params, label: str, proposed: Params
+    ) -> float:
+        """P(this policy, in its current state, proposes `proposed` for this request), in [0, 1]."""
+        ...
+
+
 def is_freeze(interpretation: Interpretation, current: Params) -> bool:
     """The interpreter names a change but proposes the values already in force (thesis §6.1)."""
     if interpretation.parameters_to_change == "none":
