@@ -39,6 +39,16 @@ PROGRESS_SCHEMA: dict[str, Any] = {
         "params": PARAMS_SCHEMA,
         "episode": {"type": "integer", "minimum": 0},
         "timestamp": {"type": "string"},
+        # A pre-empting policy (F4) set the task's assistance at its start: what it read, what it set.
+        "preempt": {
+            "type": ["object", "null"],
+            "required": ["scene_task", "params", "detail"],
+            "properties": {
+                "scene_task": {"type": "string"},
+                "params": PARAMS_SCHEMA,
+                "detail": {"type": "object"},
+            },
+        },
     },
 }
 

@@ -18,7 +18,7 @@ from typing import Any
 from exorun.device.base import Device
 from exorun.errors import DeviceFault
 from exorun.frameworks.base import Policy
-from exorun.interpret.base import Interpreter
+from exorun.interpret.base import Interpreter, InterpreterInput
 from exorun.interpret.clarify import ClarifySettings
 from exorun.metrics.episodes import per_lap_metrics
 from exorun.perception.camera import FrameSource
@@ -87,6 +87,8 @@ class Cursor:
     pitch_rel_deg: float = 0.0
     resume_in_episode: bool = False
     recaptured: bool = False  # the episode's context was captured again after a resume
+    scene_read: bool = False  # this task's frame and pitch were read at its start (a pre-empting policy)
+    preempt: dict[str, Any] | None = None  # what a pre-empting policy set at this task's start
 
 
 @dataclass(frozen=True)
@@ -262,16 +264,39 @@ class Session:
             if not self._reuse_context():
                 self._capture_context(recaptured=True)
             return S.ITERATION
+        self._preempt()
         self.parts.device.walk(self.spec.task_walk_s, self._label())
         if self.parts.participant.wants_episode(c.params, self._label()):
             return S.EPISODE_START
         return S.TASK_END
 
+    def _preempt(self) -> None:
+        """A pre-empting policy (F4) sets the task's assistance before anyone asks: the scene
+        (frame + pelvis pitch, read now and kept as the episode's context) tells the task."""
+        c, p = self.cursor, self.parts
+        c.scene_read, c.preempt = False, None
+        preempt = getattr(p.policy, "preempt", None)
+        if preempt is None or not getattr(p.policy, "preempts", True):
+            return
+        self._read_scene()
+        c.scene_read = True
+        request = InterpreterInput("", c.pitch_rel_deg, c.frame, c.params, key=f"{self._label()}/S")
+        scene = p.interpreter.interpret(request).interpretation
+        decision = preempt(scene, c.params, self._label())
+        if decision is None:
+            return
+        c.params = p.device.apply(decision.params)
+        c.preempt = {"scene_task": scene.locomotion_task, "params": c.params.to_dict(), "detail": decision.detail}
+
     def _episode_start(self) -> State:
         c = self.cursor
         c.episode += 1
         c.iteration = 0
-        self._capture_context()
+        if c.scene_read:  # read at the task's start: the episode keeps that context
+            c.recaptured = False
+            self._persist_context()
+        else:
+            self._capture_context()
         return S.ITERATION
 
     def _iteration(self) -> State:
@@ -322,9 +347,11 @@ class Session:
                     "task": c.task_name,
                     "params": c.params.to_dict(),
                     "episode": c.episode,
+                    "preempt": c.preempt,
                     "timestamp": now(),
                 }
             )
+        c.scene_read, c.preempt = False, None
         if c.task_index + 1 < len(self.spec.tasks):
             c.task_index += 1
             return S.TASK_START
@@ -359,12 +386,20 @@ class Session:
     def _capture_context(self, recaptured: bool = False) -> None:
         """Frame + pelvis pitch for the episode; the loop reuses them (thesis §3.6.9). Written to
         episodes.jsonl before the episode's first record, so a resumed episode reuses them."""
+        self._read_scene()
+        self.cursor.recaptured = recaptured
+        self._persist_context()
+
+    def _read_scene(self) -> None:
         c, p = self.cursor, self.parts
         label = f"{self._label()}/E"
         c.frame = p.camera.capture(label, c.task_name)
         window = p.device.read_pelvis_imu(self.spec.imu_capture_s, label)
         c.pitch_rel_deg = mean_pitch_deg(window) - c.baseline_pitch_deg
-        c.recaptured = recaptured
+
+    def _persist_context(self) -> None:
+        c, p = self.cursor, self.parts
+        recaptured = c.recaptured
         frame_file = None
         if c.frame is not None and self._replayable:  # a real participant's episode is never replayed
             frame_file = self.files.save_frame(c.lap, c.task_index, c.episode, c.frame)

@@ -1,0 +1,41 @@
+# F4 — a Bayesian model of each person's preferred setting per task, the feedback loop and
+# pre-emptive settings at each task's start (exorun's own policy; docs/policies.md).
+# Every number below was chosen on TUNING participants only (cohort seed 12000, see
+# scripts/tune_f4.py and docs/policies.md), never on the participants or seeds that evaluate it.
+name: f4
+_target_: exorun.frameworks.f4.F4Settings
+kind: preference
+loop: true               # iterate while Likert < 5
+max_iterations: 6        # the same cap as F3
+learn_from: own
+temperature: 0.3         # exploration: tempered Thompson sampling (1 = Thompson, towards 0 = most probable)
+preempt: true            # at each task's start, apply the task's most promising setting
+grid_points: 61          # candidate ideals per parameter: 0.5 % and 5 ms apart
+prior:                   # the population prior a new participant starts from
+  scale_pct: {level_ground_walking: 12.0, ramp_ascent: 15.0, ramp_descent: 9.0, stair_ascent: 18.0, stair_descent: 11.0}
+  delay_s: {level_ground_walking: 0.13, ramp_ascent: 0.1, ramp_descent: 0.17, stair_ascent: 0.08, stair_descent: 0.15}
+  person_sd_pct: 6.0     # how far a person sits from the population, the same way in every task
+  task_sd_pct: 3.0       # how far one task's ideal sits from the person's level
+  person_sd_s: 0.06
+  task_sd_s: 0.03
+rater:                   # how a rating falls with the distance from the ideal (an assumption)
+  loss_per_pct: 0.4      # Likert points per % beyond the tolerance
+  tolerance_pct: 1.5
+  loss_per_s: 12.0       # Likert points per s beyond the tolerance
+  tolerance_s: 0.02
+  noise_sd: 1.0          # rater noise, Likert points
+  lapse: 0.05            # ratings unrelated to the setting
+statement:               # how a stated direction and amount relate to the ideal
+  wrong_scale: 0.1       # share of scale requests pointing the wrong way (misattribution)
+  wrong_delay: 0.2       # timing is harder to tell (thesis ch. 5–6)
+  softness_pct: 2.0
+  softness_s: 0.03
+  amount_weight: 0.5     # how much the interpreter's step ("a bit", "a lot") counts
+  amount_floor_pct: 3.0
+  amount_floor_s: 0.04
+guards:
+  drop_likert: 2         # a requested change rated ≥ 2 below the setting before contradicts the request
+  contradicted_weight: 0.2
+  surprise_p: 0.02       # a rating the belief gave < 2 % makes later ratings weigh less
+  per_session: 0.5       # evidence weight kept when a new session (day) begins
+  per_episode: 1.0       # ... when a new episode begins (1: no forgetting within a session)
