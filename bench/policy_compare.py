@@ -56,7 +56,7 @@ def run_study(out: Path, seed: int, cohort: int, laps: int, frameworks: list[str
     if (study / "summary.json").exists():
         return study
     cmd = [
-        "exorun", "protocol=pilot", f"cohort={cohort}", f"seed={seed}", f"study.frameworks=[{','.join(frameworks)}]",
+        "exorun", "protocol=policies", f"cohort={cohort}", f"seed={seed}", f"study.frameworks=[{','.join(frameworks)}]",
         f"track.laps={laps}", "tracking=none", "ui.progress=false", "study.bootstrap_resamples=100",
         f"hydra.run.dir={study}", *extra,
     ]  # fmt: skip

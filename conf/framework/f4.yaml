@@ -11,13 +11,14 @@ learn_from: own
 temperature: 0.3         # exploration: tempered Thompson sampling (1 = Thompson, towards 0 = most probable)
 preempt: true            # at each task's start, apply the task's most promising setting
 grid_points: 61          # candidate ideals per parameter: 0.5 % and 5 ms apart
-prior:                   # the population prior a new participant starts from
-  scale_pct: {level_ground_walking: 12.0, ramp_ascent: 15.0, ramp_descent: 9.0, stair_ascent: 18.0, stair_descent: 11.0}
-  delay_s: {level_ground_walking: 0.13, ramp_ascent: 0.1, ramp_descent: 0.17, stair_ascent: 0.08, stair_descent: 0.15}
-  person_sd_pct: 6.0     # how far a person sits from the population, the same way in every task
-  task_sd_pct: 3.0       # how far one task's ideal sits from the person's level
-  person_sd_s: 0.06
-  task_sd_s: 0.03
+prior:                   # the population prior a new participant starts from: fitted by
+                         # scripts/fit_f4_prior.py on F3's logs of the TUNING cohort (seed 12000, 24 people)
+  scale_pct: {level_ground_walking: 9.7, ramp_ascent: 17.1, ramp_descent: 9.8, stair_ascent: 20.2, stair_descent: 12.5}
+  delay_s: {level_ground_walking: 0.142, ramp_ascent: 0.140, ramp_descent: 0.145, stair_ascent: 0.136, stair_descent: 0.155}
+  person_sd_pct: 5.7     # how far a person sits from the population, the same way in every task
+  task_sd_pct: 3.9       # how far one task's ideal sits from the person's level
+  person_sd_s: 0.068
+  task_sd_s: 0.050
 rater:                   # how a rating falls with the distance from the ideal (an assumption)
   loss_per_pct: 0.4      # Likert points per % beyond the tolerance
   tolerance_pct: 1.5

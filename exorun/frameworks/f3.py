@@ -1,6 +1,11 @@
 """F3: two disjoint LinUCB bandits per participant (scale, delay) + the feedback loop.
 
 The interpreter's direction only masks arms; the rating alone trains the bandits.
+
+Each bandit proposes the arm of highest UCB score inside the direction mask, drawn uniformly
+(seeded by the label) among the arms within 1e-9 of the best: a decision's propensity
+(`detail["propensity"]`, `action_probability`) is the product over the acted bandits of
+1/|tied arms| (docs/ope.md).
 """
 
 from __future__ import annotations
@@ -22,6 +27,9 @@ from exorun.settings import Wiring
 from exorun.types import Params, keyed_rng
 
 PARAMS = ("scale", "delay")
+# A proposed value equals an arm's (or the current one) within this: settings round-trip exactly
+# through the records' JSON, so only the arithmetic of the grid is allowed for.
+VALUE_TOLERANCE = 1e-9
 
 
 def acted_parameters(parameters_to_change: str) -> tuple[str, ...]:
@@ -85,24 +93,52 @@ class F3Policy:
             else:
                 self.bandits[p].reset()
 
+    def _choices(self, p: str, x: np.ndarray, direction: str, current: float) -> tuple[np.ndarray, np.ndarray]:
+        """(direction mask, the arms tied for the best UCB score inside it) of bandit `p`."""
+        mask = self.grids[p].direction_mask(direction, current, self.mask_mode)
+        scores = np.where(mask, self.bandits[p].scores(x), -np.inf)
+        # Ties within 1e-9: a resumed run (batch refit) and an uninterrupted one (incremental
+        # updates) agree to ~1e-12, so both see the same tied set and draw the same arm.
+        return mask, np.flatnonzero(scores >= scores.max() - 1e-9)
+
     def propose(self, interpretation: Interpretation, current: Params, label: str) -> Decision:
         x = self.encoder.encode(interpretation)
         rng = keyed_rng(self.seed, "f3-ties", label)
         values = {"scale": current.scale_pct, "delay": current.delay_s}
         detail: dict[str, Any] = {"arms": {}, "mask_size": {}}
         direction = interpretation.direction
+        propensity = 1.0
         for p in acted_parameters(interpretation.parameters_to_change):
-            grid = self.grids[p]
-            mask = grid.direction_mask(direction, values[p], self.mask_mode)
-            scores = np.where(mask, self.bandits[p].scores(x), -np.inf)
-            # Ties within 1e-9: a resumed run (batch refit) and an uninterrupted one (incremental
-            # updates) agree to ~1e-12, so both see the same tied set and draw the same arm.
-            best = np.flatnonzero(scores >= scores.max() - 1e-9)
+            mask, best = self._choices(p, x, direction, values[p])
             arm = int(rng.choice(best))  # seeded tie-break: a cold bandit must still move
-            values[p] = float(grid.values[arm])
+            values[p] = float(self.grids[p].values[arm])
             detail["arms"][p] = arm
             detail["mask_size"][p] = int(mask.sum())
+            propensity /= len(best)  # the uniform draw among the tied arms, independently per bandit
+        detail["propensity"] = propensity
         return Decision(Params(values["scale"], values["delay"]), detail)
+
+    def action_probability(
+        self, interpretation: Interpretation, current: Params, label: str, proposed: Params
+    ) -> float:
+        """P(`propose` returns `proposed`): per acted bandit 1/|tied arms| when the proposed value
+        is one of the tied arms' values (within 1e-9), else 0; a parameter no bandit acts on must
+        keep its current value. The product over the bandits (their draws are independent)."""
+        x = self.encoder.encode(interpretation)
+        now = {"scale": current.scale_pct, "delay": current.delay_s}
+        asked = {"scale": proposed.scale_pct, "delay": proposed.delay_s}
+        acted = acted_parameters(interpretation.parameters_to_change)
+        probability = 1.0
+        for p in PARAMS:
+            if p not in acted:
+                if abs(asked[p] - now[p]) > VALUE_TOLERANCE:
+                    return 0.0
+                continue
+            _, best = self._choices(p, x, interpretation.direction, now[p])
+            if not np.any(np.abs(self.grids[p].values[best] - asked[p]) <= VALUE_TOLERANCE):
+                return 0.0
+            probability /= len(best)
+        return probability
 
     def exemplar(self, task: str) -> None:
         return None
@@ -149,6 +185,9 @@ class RandomInMaskPolicy(F3Policy):
     def rebuild(self, history: Sequence[Interaction]) -> None:
         for bandit in self.bandits.values():
             bandit.reset()
+
+    # Its bandits stay cold, so every arm of the mask ties: `propose` records and
+    # `action_probability` returns 1/|mask| per acted parameter (the product over them).
 
     def learn(self, record: Interaction) -> None:
         return None

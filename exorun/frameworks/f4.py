@@ -158,6 +158,7 @@ class F4Policy:
         self.amount_weight = amount_weight
         self.preempts = preempt
         self.seed = seed
+        self._flat_vars = {p: float(np.var(axes.axis(p))) for p in PARAMS}
         self._reset()
 
     # -- state ------------------------------------------------------------------------------
@@ -169,6 +170,9 @@ class F4Policy:
         self._rating_weight = 1.0
         self._surprises = 0
         self._pending: list[dict[str, Any]] = []  # validation notes for the next decision
+        # Any task's evidence moves every task's prior (the person offset): one version for all.
+        self._version = 0
+        self._priors: dict[str, tuple[int, Array]] = {}
 
     def _belief(self, task: str) -> Belief:
         if task not in self.beliefs:
@@ -181,12 +185,16 @@ class F4Policy:
         for b in self.beliefs.values():
             b.loglik *= factor
             b._moments = None
+        self._version += 1
         for s in self._statements:
             s.weight *= factor
 
     # -- the belief ---------------------------------------------------------------------------
     def log_prior(self, task: str) -> Array:
         """The population prior for `task`, shifted by the person's offset read from other tasks."""
+        cached = self._priors.get(task)
+        if cached is not None and cached[0] == self._version:
+            return cached[1]
         terms = []
         for p in PARAMS:
             locations = []
@@ -200,7 +208,9 @@ class F4Policy:
             offset, offset_var = pooled_offset(locations, self.prior.person_sd(p), self.prior.task_sd(p))
             sd = float(np.sqrt(self.prior.task_sd(p) ** 2 + offset_var))
             terms.append(gaussian_logprior(self.axes.axis(p), self.prior.mean(p, task) + offset, sd))
-        return terms[0][:, None] + terms[1][None, :]
+        prior = terms[0][:, None] + terms[1][None, :]
+        self._priors[task] = (self._version, prior)
+        return prior
 
     def posterior(self, task: str) -> Array:
         b = self.beliefs.get(task)
@@ -208,8 +218,7 @@ class F4Policy:
         return normalise(lp if b is None else lp + b.loglik)
 
     def _flat_var(self, parameter: str) -> float:
-        values = self.axes.axis(parameter)
-        return float(np.var(values))
+        return self._flat_vars[parameter]
 
     def _likelihood_moments(self, b: Belief) -> Any:
         if b._moments is None:
@@ -309,9 +318,12 @@ class F4Policy:
         self, post: Array, interpretation: Interpretation, current: Params, label: str
     ) -> tuple[Params, float, int]:
         q, params = self._candidates(post, interpretation, current)
-        rng = keyed_rng(self.seed, "f4", label)
+        u = keyed_rng(self.seed, "f4", label).random()
         flat = q.ravel()
-        cell = int(rng.choice(flat.size, p=flat))
+        cdf = np.cumsum(flat)
+        cell = min(int(np.searchsorted(cdf, u * cdf[-1], side="right")), flat.size - 1)
+        while flat[cell] <= 0.0:  # never a cell the request rules out (u at a boundary)
+            cell -= 1
         values = {"scale": current.scale_pct, "delay": current.delay_s}
         if len(params) == 1:
             values[params[0]] = float(self.axes.axis(params[0])[cell])
@@ -407,6 +419,7 @@ class F4Policy:
         self._check_contradiction(record, statements, ep.last_likert)
         b.evidence += 1
         b._moments = None
+        self._version += 1
         ep.last_likert = record.likert
         ep.open = record.episode_end is None
 
@@ -454,6 +467,8 @@ class F4Policy:
             keep = self.guards.contradicted_weight
             b.loglik -= (1.0 - keep) * s.weight * self._as_grid(s.parameter, s.loglik)
             s.weight *= keep
+        b._moments = None
+        self._version += 1
         asked = f"{record.interpretation.direction} {record.interpretation.parameters_to_change}"
         self._pending.append(
             {

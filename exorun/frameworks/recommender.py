@@ -18,6 +18,8 @@ from exorun.records.interaction import Interaction
 from exorun.settings import Wiring, boolean
 from exorun.types import Params
 
+VALUE_TOLERANCE = 1e-9  # a proposal equals another within this (settings round-trip exactly through JSON)
+
 
 def best_exemplar(history: Sequence[Interaction], task: str) -> Interaction | None:
     """The best-rated prior interaction for `task`; among equals the most recent."""
@@ -53,8 +55,20 @@ class ValueProposalPolicy:
         delay = current.delay_s if interpretation.delay_s is None else interpretation.delay_s
         return Decision(
             Params(float(scale), float(delay)),
-            {"freeze": is_freeze(interpretation, current), "exemplar_used": self.use_exemplars},
+            # deterministic: the interpreter's values are the proposal (propensity 1)
+            {"freeze": is_freeze(interpretation, current), "exemplar_used": self.use_exemplars, "propensity": 1.0},
         )
+
+    def action_probability(
+        self, interpretation: Interpretation, current: Params, label: str, proposed: Params
+    ) -> float:
+        """1 if `propose` returns `proposed` (within 1e-9 per parameter), else 0: it is deterministic."""
+        mine = self.propose(interpretation, current, label).params
+        same = (
+            abs(mine.scale_pct - proposed.scale_pct) <= VALUE_TOLERANCE
+            and abs(mine.delay_s - proposed.delay_s) <= VALUE_TOLERANCE
+        )
+        return 1.0 if same else 0.0
 
     def learn(self, record: Interaction) -> None:
         self._history.append(record)
