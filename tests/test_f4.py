@@ -325,3 +325,12 @@ def test_the_tabulated_normal_cdf_matches_scipy():
 
     z = np.linspace(-12, 12, 20001)
     assert np.abs(normal_cdf(z) - ndtr(z)).max() < 1e-6
+
+
+def test_the_listed_distribution_is_what_propose_draws_from(policy):
+    request, current = interp("both", "increase", scale_pct=16.0, delay_s=0.15), Params(10.0, 0.1)
+    dist = policy.action_distribution(request, current, "L1/T0/I1")
+    assert sum(p for _, p in dist) == pytest.approx(1.0)
+    assert all(s.scale_pct > 10.0 and s.delay_s > 0.1 for s, _ in dist)  # inside the stated direction
+    chosen = policy.propose(request, current, "L1/T0/I1")
+    assert dict((s, p) for s, p in dist)[chosen.params] == pytest.approx(chosen.detail["propensity"])

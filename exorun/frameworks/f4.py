@@ -263,16 +263,7 @@ class F4Policy:
 
     def propose(self, interpretation: Interpretation, current: Params, label: str) -> Decision:
         task = interpretation.locomotion_task
-        logpost = self.log_prior(task)
-        b = self.beliefs.get(task)
-        if b is not None:
-            logpost = logpost + b.loglik
-        said = self._request_loglik(interpretation, current)
-        for p, ll in said.items():
-            logpost = logpost + self._as_grid(p, ll)
-        if not self._episode.open:  # asking at all says the setting walked was not good enough
-            logpost = logpost + unsatisfied_logprob(latent_rating(self.axes, *_pair(current), self.rater), self.rater)
-        post = normalise(logpost)
+        post = self._request_posterior(interpretation, current)
         chosen, propensity, mask_size = self._choose(post, interpretation, current, label)
         m = moments(post, self.axes)
         detail: dict[str, Any] = {
@@ -332,10 +323,12 @@ class F4Policy:
             values["scale"], values["delay"] = float(self.axes.scale_pct[i]), float(self.axes.delay_s[j])
         return Params(values["scale"], values["delay"]), float(flat[cell]), int(np.count_nonzero(flat))
 
-    def action_probability(
-        self, interpretation: Interpretation, current: Params, label: str, proposed: Params
-    ) -> float:
-        """P(propose gives `proposed`) in the current state: the tempered mass of its cell."""
+    def _request_distribution(self, interpretation: Interpretation, current: Params) -> tuple[Array, tuple[str, ...]]:
+        """What `propose` samples from for this request in the current state."""
+        return self._candidates(self._request_posterior(interpretation, current), interpretation, current)
+
+    def _request_posterior(self, interpretation: Interpretation, current: Params) -> Array:
+        """The task's belief with this request's own evidence added (not learnt until rated)."""
         task = interpretation.locomotion_task
         logpost = self.log_prior(task)
         b = self.beliefs.get(task)
@@ -343,9 +336,28 @@ class F4Policy:
             logpost = logpost + b.loglik
         for p, ll in self._request_loglik(interpretation, current).items():
             logpost = logpost + self._as_grid(p, ll)
-        if not self._episode.open:
+        if not self._episode.open:  # asking at all says the setting walked was not good enough
             logpost = logpost + unsatisfied_logprob(latent_rating(self.axes, *_pair(current), self.rater), self.rater)
-        q, params = self._candidates(normalise(logpost), interpretation, current)
+        return normalise(logpost)
+
+    def action_distribution(
+        self, interpretation: Interpretation, current: Params, label: str
+    ) -> list[tuple[Params, float]]:
+        """Every setting `propose` may return here, with its probability (they sum to 1)."""
+        q, params = self._request_distribution(interpretation, current)
+        out = []
+        for index in zip(*np.nonzero(q), strict=True):
+            values = {"scale": current.scale_pct, "delay": current.delay_s}
+            for p, k in zip(params, index, strict=True):
+                values[p] = float(self.axes.axis(p)[k])
+            out.append((Params(values["scale"], values["delay"]), float(q[index])))
+        return out
+
+    def action_probability(
+        self, interpretation: Interpretation, current: Params, label: str, proposed: Params
+    ) -> float:
+        """P(propose gives `proposed`) in the current state: the tempered mass of its cell."""
+        q, params = self._request_distribution(interpretation, current)
         kept = {"scale": current.scale_pct, "delay": current.delay_s}
         new = {"scale": proposed.scale_pct, "delay": proposed.delay_s}
         index = []

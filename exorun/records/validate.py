@@ -29,6 +29,13 @@ SHA256_HEX = re.compile(r"[0-9a-f]{64}")
 
 # Files other than records allow keys beyond the documented ones, so a newer exorun's
 # extra fields never make an older reader refuse the file.
+# A pre-empting policy (F4) set the task's assistance at its start: what it read, what it set.
+PREEMPT_SCHEMA: dict[str, Any] = {
+    "type": ["object", "null"],
+    "required": ["scene_task", "params", "detail"],
+    "properties": {"scene_task": {"type": "string"}, "params": PARAMS_SCHEMA, "detail": {"type": "object"}},
+}
+
 PROGRESS_SCHEMA: dict[str, Any] = {
     "type": "object",
     "required": ["lap", "task_index", "params", "episode"],
@@ -39,16 +46,7 @@ PROGRESS_SCHEMA: dict[str, Any] = {
         "params": PARAMS_SCHEMA,
         "episode": {"type": "integer", "minimum": 0},
         "timestamp": {"type": "string"},
-        # A pre-empting policy (F4) set the task's assistance at its start: what it read, what it set.
-        "preempt": {
-            "type": ["object", "null"],
-            "required": ["scene_task", "params", "detail"],
-            "properties": {
-                "scene_task": {"type": "string"},
-                "params": PARAMS_SCHEMA,
-                "detail": {"type": "object"},
-            },
-        },
+        "preempt": PREEMPT_SCHEMA,
     },
 }
 
@@ -162,6 +160,7 @@ EPISODE_SCHEMA: dict[str, Any] = {
         "recaptured": {"type": "boolean"},
         "device_t_s": {"type": ["number", "null"], "minimum": 0, "maximum": MAX_DEVICE_CLOCK_S},
         "timestamp": {"type": "string"},
+        "preempt": PREEMPT_SCHEMA,  # what was set at the task's start, carried to its progress line
     },
 }
 

@@ -98,6 +98,7 @@ class SavedContext:
     pitch_rel_deg: float
     frame: Frame | None
     recaptured: bool
+    preempt: dict[str, Any] | None = None
 
 
 @dataclass
@@ -414,6 +415,7 @@ class Session:
                 "frame_source": None if c.frame is None else c.frame.source,
                 "recaptured": recaptured,
                 "device_t_s": p.device.state().get("t_s"),
+                "preempt": c.preempt,
                 "timestamp": now(),
             }
         )
@@ -426,6 +428,7 @@ class Session:
             return False
         c = self.cursor
         c.pitch_rel_deg, c.frame, c.recaptured = saved.pitch_rel_deg, saved.frame, saved.recaptured
+        c.preempt = saved.preempt
         return True
 
     def _load_context(self) -> SavedContext | None:
@@ -444,7 +447,7 @@ class Session:
         frame = None
         if saved["frame"] is not None:
             frame = self.files.load_frame(number, saved["frame"], saved["frame_source"])
-        return SavedContext(float(saved["pitch_rel_deg"]), frame, bool(saved["recaptured"]))
+        return SavedContext(float(saved["pitch_rel_deg"]), frame, bool(saved["recaptured"]), saved.get("preempt"))
 
     @property
     def _replayable(self) -> bool:
