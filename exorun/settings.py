@@ -117,25 +117,39 @@ def check_pair(key: str, value: Any, lo: float, hi: float, unit: str) -> tuple[f
 # -- field declarations: the check sits next to the field ------------------------------------------
 
 
-def setting(check: Check | None = None, *, nullable: bool = False, example: str | None = None) -> Any:
+def setting(
+    check: Check | None = None,
+    *,
+    nullable: bool = False,
+    example: str | None = None,
+    default: Any = dataclasses.MISSING,
+) -> Any:
     """A required setting (the config file gives every default), checked by `check`;
     `nullable`: null is allowed too. `example` completes the message for a value left `???`
-    ("pass camera.path=/path/to/frames")."""
+    ("pass camera.path=/path/to/frames"). `default`: an optional setting, for a key added after
+    runs were recorded without it (their config.yaml then resumes with this value)."""
     if check is not None and nullable:
         inner = check
 
         def check(key: str, value: Any) -> Any:
             return None if value is None else inner(key, value)
 
-    return dataclasses.field(metadata={"check": check, "example": example})
+    return dataclasses.field(default=default, metadata={"check": check, "example": example})
 
 
-def integer(lo: int, hi: int | None = None, *, nullable: bool = False) -> Any:
-    return setting(lambda k, v: check_integer(k, v, lo, hi), nullable=nullable)
+def integer(lo: int, hi: int | None = None, *, nullable: bool = False, default: Any = dataclasses.MISSING) -> Any:
+    return setting(lambda k, v: check_integer(k, v, lo, hi), nullable=nullable, default=default)
 
 
-def number(lo: float | None = None, hi: float | None = None, *, open_lo: bool = False, nullable: bool = False) -> Any:
-    return setting(lambda k, v: check_number(k, v, lo, hi, open_lo), nullable=nullable)
+def number(
+    lo: float | None = None,
+    hi: float | None = None,
+    *,
+    open_lo: bool = False,
+    nullable: bool = False,
+    default: Any = dataclasses.MISSING,
+) -> Any:
+    return setting(lambda k, v: check_number(k, v, lo, hi, open_lo), nullable=nullable, default=default)
 
 
 def probability() -> Any:

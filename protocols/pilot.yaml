@@ -23,6 +23,9 @@ study:
   # Each participant's sessions share a seed, so frameworks meet the same random person
   # (common random numbers: a paired comparison). Participant i gets seed + i.
   paired_seeds: true
+  # Days each participant comes back (1–30): every day runs every framework again, the store
+  # shared across days; each session gets `user.day` = its day (see protocols/drift.yaml).
+  days: 1
   bootstrap_resamples: 2000
   # Population model for cohort=N: participant k starts from profile k mod len(profiles)
   # and every hidden preference, the trunk tilt and the perception weights are jittered.

@@ -137,7 +137,9 @@ def test_unknown_choice_lists_the_options(cli):
 def test_help_and_cfg_job(cli):
     help_out = cli("--help").stdout
     assert "exorun" in help_out and "resume=" in help_out
-    assert "framework: f1, f2, f2_loop, f3, f3_single" in help_out and "protocol: pilot" in help_out
+    assert "framework: f1, f2, f2_loop, f3, f3_single" in help_out
+    protocols = next(line for line in help_out.splitlines() if line.startswith("protocol: "))
+    assert {"drift", "pilot"} <= set(protocols.removeprefix("protocol: ").split(", "))
     job = cli("--cfg", "job", "bandit.scale_arms=13").stdout
     assert "scale_arms: 13" in job and "preferences" in job
     completion = cli("-sc", "install=bash").stdout

@@ -30,6 +30,7 @@ def _leaves(node, prefix=""):
         ("model=openai_compat",),
         ("framework=f2",),
         ("protocol=pilot",),
+        ("protocol=drift",),
         ("camera=directory",),
         ("model=noisy_rules",),
         ("asr=whisper",),

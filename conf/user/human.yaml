@@ -2,4 +2,5 @@
 # participant=human selects it; pass the id: user.id=P07.
 id: ???
 kind: human
+day: 1          # which day of a study (read only by a simulated participant; kept in config.yaml)
 description: real participant

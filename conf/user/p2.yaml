@@ -2,6 +2,7 @@
 # Hidden from the system under test; synthetic profile, not measured data.
 id: p2
 kind: simulated
+day: 1                          # which day of a study this session is (the study sets it; simulator only)
 description: low assistance, longer delay
 patience_iterations: 3          # gives up on an episode after this many tries (calibrated)
 body:
@@ -33,6 +34,13 @@ perception:                     # how this person feels and rates a setting (exo
   fatigue_per_trial: 0.015      # comfort lost per trial walked in the session
   drift_scale_sd_pct: 1.5       # day-to-day variation of the preferred scale (per session)
   drift_delay_sd_s: 0.015       # day-to-day variation of the preferred delay (per session)
+  # The drift scenario (synthetic; off here): from day `shift_day` on (0 = never) every task's
+  # stable preference moves by the shift, before the day's jitter; within a session the
+  # preferred scale moves by the per-trial shift with every trial walked (clipped to 0–30 %, 0–0.3 s).
+  shift_day: 0
+  shift_scale_pct: 0.0
+  shift_delay_s: 0.0
+  fatigue_shift_scale_pct_per_trial: 0.0
 speech:                         # how they turn it into words (exorun.sim.intent, exorun.sim.speech)
   scale_salience: 0.25         # per point of felt loss, scale comes to mind this much as timing (calibrated: scale errors cost more points, so < 1 gives the thesis's mix)
   perceive_sd: 0.4              # noise on each felt loss when deciding what to say

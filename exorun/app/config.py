@@ -288,6 +288,7 @@ def validate(cfg: DictConfig) -> None:
         _validate_device(cfg)
     # participant: one id rule for everyone, since the id names a directory in the store
     _participant_id(cfg)
+    user_day(cfg)
     voice = OmegaConf.select(cfg, "participant.voice")
     if voice not in (None, "espeak"):
         raise ConfigError(f"`participant.voice` = {voice!r}; choose null or espeak.")
@@ -420,6 +421,15 @@ def _participant_id(cfg: DictConfig) -> str:
             "it names the participant's folder in the store."
         )
     return pid
+
+
+def user_day(cfg: DictConfig) -> int:
+    """`user.day`: which day of a study the session is (1, 2, …; a study over `study.days` sets
+    it). Only the simulator and the study runner read it. A run recorded before the key existed
+    has none: day 1."""
+    if "day" not in _section(cfg, "user"):
+        return 1
+    return _int(cfg, "user.day", 1)
 
 
 def _validate_human(cfg: DictConfig) -> None:

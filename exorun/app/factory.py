@@ -15,7 +15,7 @@ from typing import Any
 
 from omegaconf import DictConfig, OmegaConf
 
-from exorun.app.config import clarify_settings, settings, speak_questions
+from exorun.app.config import clarify_settings, settings, speak_questions, user_day
 from exorun.app.sync_cli import SYNC_COMMAND
 from exorun.frameworks.base import Policy
 from exorun.interpret.base import Interpreter
@@ -114,6 +114,7 @@ def build_participant(cfg: DictConfig, world: SimWorld | None, run_dir: Path | N
         )
     if world is None:
         raise ValueError("a simulated participant walks the simulated world: pass one")
+    day = user_day(cfg)
     return SimulatedParticipant(
         participant_id=str(u.id),
         preferences={t: Params(float(p.scale_pct), float(p.delay_s)) for t, p in u.preferences.items()},
@@ -122,8 +123,10 @@ def build_participant(cfg: DictConfig, world: SimWorld | None, run_dir: Path | N
         grammar=Grammar(split=str(ph.speech_split)),  # type: ignore[arg-type]
         world=world,
         patience_iterations=int(u.patience_iterations),
-        # Each session is another day: its own draw of preference drift (exorun.sim.rating).
-        session_key=str(cfg.framework.name),
+        # Each session is another day: its own draw of preference drift (exorun.sim.rating). Day 1
+        # keys it by the framework alone (as before days existed); a later day adds its number.
+        session_key=str(cfg.framework.name) if day == 1 else f"{cfg.framework.name}/day{day}",
+        day=day,
         tasks_per_lap=len(cfg.track.tasks),
         voice=build_voice(cfg),
         oracle_path=None if run_dir is None else run_dir / "oracle.jsonl",

@@ -5,6 +5,13 @@ Hydra's compose API, runs them in the declared or counterbalanced order with one
 participant store (so calibration happens once per participant), logs each session as an
 MLflow child run of the study's parent run, and writes summary.json, report.md and figures.
 
+With `study.days` = N > 1 every participant comes back on N days: day 1's sessions (every
+framework, in the participant's order), then day 2's, …, each session with `user.day` = its day
+(the simulated participant's day: its day-to-day draw and any change point, exorun.sim.rating).
+The participant's store is shared across days, so a policy rebuilds from every earlier day's
+records. Seeds follow the one-day scheme on every day (the days differ by `user.day`). The
+summary numbers laps across days: day k's lap l is lap (k − 1) · track.laps + l.
+
 `exorun resume=<study dir>` continues a study: it reads the overrides the study was started
 with back from study.json, skips every session that has a summary.json, resumes an
 interrupted one from its own config.yaml, and scores each record in oracle.jsonl once. It
@@ -14,6 +21,7 @@ directories the plan has no place for.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import os
@@ -32,7 +40,7 @@ from omegaconf import DictConfig, OmegaConf, open_dict
 from rich.console import Console
 from rich.table import Table
 
-from exorun.app.config import _bool, _choice, _get, _int, _num, validate
+from exorun.app.config import _bool, _choice, _get, _int, _num, user_day, validate
 from exorun.app.factory import build_components, build_participant, build_tracker, build_world, session_spec
 from exorun.app.ui import progress_bar
 from exorun.errors import ConfigError, CorruptFileError, RecordError
@@ -50,7 +58,8 @@ from exorun.safety import DELAY_MAX_S, SCALE_MAX_PCT
 from exorun.session.faults import injected_faults
 from exorun.session.session import Session
 from exorun.sim.population import draw_user
-from exorun.types import keyed_rng
+from exorun.sim.rating import PerceptionSettings, stable_preference
+from exorun.types import Params, keyed_rng
 
 FIGURES = (
     "fig5_1_satisfaction_recovery.png",
@@ -63,6 +72,7 @@ FIGURES = (
 STUDY_FILE = "study.json"
 ORDERS = ("declared", "counterbalanced")
 MAX_COHORT = 1000  # participants; each runs every framework in this one process: beyond, split the study
+MAX_DAYS = 30  # `study.days`: a month of visits; beyond, split the study
 # Fewer resamples than this make the 2.5/97.5 % percentiles of a 95 % CI mostly noise; more
 # than the maximum only costs time (the CI's Monte Carlo error is already far below 0.01).
 MIN_RESAMPLES, MAX_RESAMPLES = 100, 100_000
@@ -83,10 +93,21 @@ class PlannedSession:
     participant_index: int
     framework: str
     seed: int
+    day: int = 1  # which of the study's days (`user.day`)
+    days: int = 1  # `study.days`: above 1, the session directory names its day
+
+
+def study_days(study: DictConfig) -> int:
+    """`study.days` (validated by validate_study); a study from before the key: 1."""
+    return int(study.get("days", 1))
 
 
 def plan_sessions(study: DictConfig, seed: int, cohort: int | None) -> list[PlannedSession]:
+    """The sessions in the order they run: participant by participant; within one, day by day
+    (`study.days`), and within a day every framework in the participant's order. Every day
+    repeats day 1's seeds: the days differ by `user.day` (the simulated person's day)."""
     frameworks = list(study.frameworks)
+    days = study_days(study)
     if cohort is not None:
         profiles = list(study.population.profiles)
         people = [(f"c{i + 1:03d}", profiles[i % len(profiles)]) for i in range(cohort)]
@@ -100,9 +121,10 @@ def plan_sessions(study: DictConfig, seed: int, cohort: int | None) -> list[Plan
     plan = []
     for i, (person, profile) in enumerate(people):
         order = base if study.order == "declared" else base[i % len(base) :] + base[: i % len(base)]
-        for j, fw in enumerate(order):
-            s = seed + i if study.paired_seeds else seed + i * len(order) + j
-            plan.append(PlannedSession(len(plan), person, profile, i, fw, s))
+        for day in range(1, days + 1):
+            for j, fw in enumerate(order):
+                s = seed + i if study.paired_seeds else seed + i * len(order) + j
+                plan.append(PlannedSession(len(plan), person, profile, i, fw, s, day, days))
     return plan
 
 
@@ -129,6 +151,12 @@ def validate_study(cfg: DictConfig) -> None:
     _group_names(cfg, "study.population.profiles", "user")
     _choice(cfg, "study.order", ORDERS)
     _bool(cfg, "study.paired_seeds")
+    days = cfg.study.get("days", 1)  # a study from before the key ran one day
+    if not _whole(days, 1, MAX_DAYS):
+        raise ConfigError(
+            f"`study.days` = {days!r} is not allowed: pass a whole number of days from 1 to {MAX_DAYS} "
+            "(study.days=3); each participant runs every framework once a day."
+        )
     resamples = _get(cfg, "study.bootstrap_resamples")
     if not _whole(resamples, MIN_RESAMPLES, MAX_RESAMPLES):
         raise ConfigError(
@@ -187,6 +215,8 @@ def session_config(
         cfg.resume = None
         cfg.store.dir = str(study_dir / "participants")
         cfg.ui.progress = False
+        if planned.days > 1:  # the study's day; a one-day study keeps the profile's (or the command line's)
+            cfg.user.day = planned.day
         if planned.participant != planned.profile:
             user = OmegaConf.to_container(cfg.user, resolve=True)
             population = OmegaConf.to_container(study_cfg.study.population, resolve=True)
@@ -221,6 +251,7 @@ def run_study(
         overrides = [o for o in task_overrides if _key(o) != "resume"]
     study = cfg.study
     cohort = None if cfg.cohort is None else int(cfg.cohort)
+    laps = int(cfg.track.laps)
     base = [o for o in overrides if _key(o) not in ("user", "framework", "seed")]
     plan = plan_sessions(study, int(cfg.seed), cohort)
     # Compose and validate every session before any runs: a bad value fails the whole study up front.
@@ -263,7 +294,7 @@ def run_study(
                         faults = injected_faults(scfg.debug.sigkill_after_records)
                         session = Session(session_spec(scfg), parts, run_dir, record_listeners=faults)
                         session_records = session.run().records
-                records += session_records
+                records += _on_study_laps(session_records, planned, laps)
                 # A kill between a session's end and its oracle lines leaves some unscored: score those once.
                 _write_oracle(oracle, scfg, [r for r in session_records if r.record_id not in scored])
                 progress.advance(bar)
@@ -294,17 +325,26 @@ def write_study_outputs(
     regret = {r["record_id"]: r["regret"] for r in read_jsonl(study_dir / "oracle.jsonl", check=check_oracle)}
     rows = episode_rows(records, regret)
     frameworks = list(dict.fromkeys(cfg.study.frameworks))
-    laps = int(cfg.track.laps)
+    days = study_days(cfg.study)
+    laps = int(cfg.track.laps) * days  # laps numbered across days (`_on_study_laps`)
+    if days > 1:
+        # episode_rows orders by session id, and one participant's days of a framework may share the
+        # id's second (its random tail then decides): in study-lap order instead, so a resumed study
+        # sums its CIs in the uninterrupted one's order and the settled parameters are the last day's.
+        rows.sort(key=lambda r: (r.participant, r.framework, r.lap))
     summary = summarize(rows, frameworks, laps, int(cfg.study.bootstrap_resamples), int(cfg.seed))
     summary["interpreter_vs_intent"] = _intent_agreement(study_dir, plan, frameworks)
     summary["study"] = {
         "name": str(cfg.study.name),
         "sessions": len(plan),
         "seed": int(cfg.seed),
-        "order": [f"{p.participant}:{p.framework}" for p in plan],
+        "order": [f"{p.participant}:{p.framework}" + (f":d{p.day}" if p.days > 1 else "") for p in plan],
         "cohort": cfg.cohort,
         "synthetic": True,
     }
+    if days > 1:  # a one-day study's summary stays as it was before days existed
+        summary["study"]["days"] = days
+        summary["study"]["laps_per_day"] = int(cfg.track.laps)
     text = json.dumps(summary, indent=2)
     figures = study_dir / "figures"
     figures.mkdir(exist_ok=True)
@@ -322,6 +362,8 @@ def write_study_outputs(
         "resamples": cfg.study.bootstrap_resamples,
         "model": str(cfg.model.kind),
     }
+    if days > 1:
+        meta.update(days=days, laps_per_day=int(cfg.track.laps))
     report = render_report(summary, meta, [f"figures/{f}" for f in FIGURES])
     (study_dir / "report.md").write_text(report)
     _write_atomic(study_dir / "summary.json", text)
@@ -350,8 +392,18 @@ def study_table(summary: dict[str, Any]) -> Table:
     return table
 
 
+def _on_study_laps(records: list[Interaction], planned: PlannedSession, laps: int) -> list[Interaction]:
+    """The records as the study's summary numbers them: day k's lap l is lap (k − 1) · laps + l
+    (in memory only; interactions.jsonl keeps each session's own laps). Day 1's are unchanged."""
+    if planned.day == 1:
+        return records
+    offset = (planned.day - 1) * laps
+    return [dataclasses.replace(r, lap=r.lap + offset) for r in records]
+
+
 def _write_oracle(oracle: JsonlWriter, cfg: DictConfig, records: list[Interaction]) -> None:
-    """Simulation only, after the fact: what each applied setting lost against the hidden optimum."""
+    """Simulation only, after the fact: what each applied setting lost against the hidden optimum
+    as it was at the trial that rated it (the preference may move within a session)."""
     if not records:
         return
     person = build_participant(cfg, build_world(cfg))
@@ -359,7 +411,7 @@ def _write_oracle(oracle: JsonlWriter, cfg: DictConfig, records: list[Interactio
         oracle.append(
             {
                 "record_id": r.record_id,
-                "regret": person.regret(r.task, r.params_after),
+                "regret": person.regret(r.task, r.params_after, f"L{r.lap}/T{r.task_index}/I{r.iteration}"),
             }
         )
 
@@ -384,11 +436,15 @@ def _intent_agreement(study_dir: Path, plan: Sequence[PlannedSession], framework
 
 
 def _optimum(plan: Sequence[PlannedSession], configs: Sequence[DictConfig], fw: str) -> dict:
+    """Each participant's stable preference per task on its last day (moved by a change point
+    that day has reached), the target Fig 5.3 draws the settled parameters against."""
     out = {}
     for p, c in zip(plan, configs, strict=True):
         if p.framework == fw:
+            perception = PerceptionSettings.load(OmegaConf.to_container(c.user.perception, resolve=True))  # type: ignore[arg-type]
             for task, pref in c.user.preferences.items():
-                out[(p.participant, task)] = (float(pref.scale_pct), float(pref.delay_s))
+                moved = stable_preference(Params(float(pref.scale_pct), float(pref.delay_s)), user_day(c), perception)
+                out[(p.participant, task)] = (moved.scale_pct, moved.delay_s)
     return out
 
 
@@ -423,7 +479,7 @@ def recompute_study(study_dir: Path) -> dict[str, Any]:
                 f"study has no report yet. Finish it with `exorun resume={study_dir}` (it writes the report)."
             )
         configs.append(load_session_config(run_dir, planned))
-        records += read_interactions(run_dir / "interactions.jsonl")
+        records += _on_study_laps(read_interactions(run_dir / "interactions.jsonl"), planned, int(cfg.track.laps))
     return write_study_outputs(study_dir, cfg, records, plan, configs)
 
 
@@ -452,11 +508,17 @@ def load_session_config(run_dir: Path, planned: PlannedSession) -> DictConfig:
     """A started session's own config.yaml, checked against the study's plan for its directory."""
     path = run_dir / "config.yaml"
     cfg = load_yaml(path)
-    found = tuple(OmegaConf.select(cfg, k) for k in ("user.id", "framework.name", "seed"))
-    expected = (planned.participant, planned.framework, planned.seed)
+    keys = ("user.id", "framework.name", "seed")
+    found = tuple(OmegaConf.select(cfg, k) for k in keys)
+    expected: tuple[Any, ...] = (planned.participant, planned.framework, planned.seed)
+    what = "participant, framework, seed"
+    if planned.days > 1:  # the days of one participant and framework share a seed: the day tells them apart
+        found += (OmegaConf.select(cfg, "user.day", default=1),)
+        expected += (planned.day,)
+        what += ", day"
     if found != expected:
         raise RecordError(
-            f"{path} is for participant, framework, seed {found}, but the study's plan puts "
+            f"{path} is for {what} {found}, but the study's plan puts "
             f"{expected} in {run_dir.name}: the session directory does not belong to this study. Move it "
             "aside, or restore the study's own config.yaml."
         )
@@ -543,7 +605,9 @@ def _key(override: str) -> str:
 
 
 def _session_dir(study_dir: Path, planned: PlannedSession) -> Path:
-    return study_dir / "sessions" / f"{planned.index:02d}_{planned.participant}_{planned.framework}"
+    """`<index>_<participant>_<framework>`, with `_d<day>` in a study over several days."""
+    day = f"_d{planned.day}" if planned.days > 1 else ""
+    return study_dir / "sessions" / f"{planned.index:02d}_{planned.participant}_{planned.framework}{day}"
 
 
 def _started(run_dir: Path) -> bool:

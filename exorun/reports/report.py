@@ -41,7 +41,8 @@ def _cell(entry: Mapping[str, Any], key: str, pattern: str, scale: float) -> str
 
 def render_report(summary: Mapping[str, Any], meta: Mapping[str, Any], figures: Sequence[str]) -> str:
     fws = list(summary["frameworks"])
-    laps = sorted(k for k in summary["frameworks"][fws[0]] if k.startswith("lap_"))
+    # In lap order (lap_10 after lap_9): a study over several days numbers laps across them.
+    laps = sorted((k for k in summary["frameworks"][fws[0]] if k.startswith("lap_")), key=lambda k: int(k[4:]))
     lines = [
         f"# Study report — {meta['name']}",
         "",
@@ -52,6 +53,15 @@ def render_report(summary: Mapping[str, Any], meta: Mapping[str, Any], figures: 
         f"({meta['resamples']} resamples) in brackets. Definitions: exorun/metrics/episodes.py; regret = "
         "Likert points the terminal setting loses against the simulator's hidden preference, "
         "computed after the fact.",
+        *(
+            [
+                "",
+                f"Over {meta['days']} days of {meta['laps_per_day']} laps each: laps are numbered across days "
+                f"(day k's lap 1 is lap (k − 1) · {meta['laps_per_day']} + 1).",
+            ]
+            if meta.get("days", 1) > 1
+            else []
+        ),
         "",
         "## Per framework and lap",
         "",

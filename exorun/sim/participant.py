@@ -3,7 +3,9 @@ it and talks about it. Everything it knows stays inside; the runner gets words a
 
 Three models make it up, each in its own module and configured under `user`:
 - feeling and rating (`exorun.sim.rating`, `user.perception`): JNDs, asymmetric dislike,
-  contrast with the previous setting, rater noise and lapses, fatigue, day-to-day drift;
+  contrast with the previous setting, rater noise and lapses, fatigue, day-to-day drift, and the
+  drift scenario (a change point from `shift_day` on, a preferred scale that moves with the trials
+  walked);
 - meaning (`exorun.sim.intent`, `user.speech`): which parameter it talks about and which way,
   with salience, vagueness, misattribution and wrong timing direction;
 - words (`exorun.sim.speech`): a compositional grammar with its own lexicon.
@@ -41,8 +43,10 @@ from exorun.sim.rating import (
     comfort,
     felt_loss,
     latent_rating,
+    preference_after,
     sample_rating,
     session_preference,
+    stable_preference,
 )
 from exorun.sim.speech import Grammar, Intent
 from exorun.sim.world import SimWorld
@@ -69,6 +73,7 @@ class SimulatedParticipant(BaseParticipant):
         patience_iterations: int,
         *,
         session_key: str = "",
+        day: int = 1,
         tasks_per_lap: int = 5,
         satisfied_likert: int = 5,
         voice: Any = None,
@@ -85,9 +90,16 @@ class SimulatedParticipant(BaseParticipant):
         self._tasks_per_lap = tasks_per_lap
         self._task = "level_ground_walking"
         self.voice = voice  # an EspeakVoice: utterances become audio for the real ASR
-        # Today's preferences: the stable ones shifted by one draw for this session (drift).
+        # Which day of a study this session is (`user.day`): day 1 draws exactly as a one-day
+        # study; a later day's rating, speech and answer draws are keyed by the day too, so the
+        # same seed and protocol position do not replay day 1's noise and lapses.
+        self._day_key: tuple[str, ...] = () if day == 1 else (f"day{day}",)
+        # Today's preferences: the stable ones (moved by a change point from `shift_day` on),
+        # shifted by one draw for this session (drift).
         self._today = {
-            task: session_preference(pref, keyed_rng(world.seed, "drift", session_key), perception)
+            task: session_preference(
+                stable_preference(pref, day, perception), keyed_rng(world.seed, "drift", session_key), perception
+            )
             for task, pref in self._preferences.items()
         }
         self._oracle_path = oracle_path
@@ -110,7 +122,7 @@ class SimulatedParticipant(BaseParticipant):
     # -- what the person gives ----------------------------------------------------------
     def wants_episode(self, current: Params, label: str) -> bool:
         """Starts an episode when the carried-over setting does not feel satisfying."""
-        rng = keyed_rng(self._world.seed, "initiate", label)
+        rng = self._rng("initiate", label)
         felt = self._felt(current)
         latent = latent_rating(self._comfort(felt, label), None, self._perception)
         return sample_rating(latent, rng, self._perception) < self._satisfied
@@ -121,7 +133,7 @@ class SimulatedParticipant(BaseParticipant):
         before = self._memory.get(label, {}).get("felt")
         comfort_before = None if before is None else self._comfort(Params.from_dict(before), label)
         latent = latent_rating(self._comfort(felt, label), comfort_before, self._perception)
-        likert = sample_rating(latent, keyed_rng(self._world.seed, "rate", label), self._perception)
+        likert = sample_rating(latent, self._rng("rate", label), self._perception)
         self._remember_rating(label, {"label": label, "event": "rated", "felt": felt.to_dict(), "likert": likert})
         return likert
 
@@ -143,8 +155,8 @@ class SimulatedParticipant(BaseParticipant):
             self._felt_mark = self._felt_clock()  # the trial walk that follows is felt from here on
         if label in self._memory:
             return str(self._memory[label]["text"])
-        rng = keyed_rng(self._world.seed, "speak", label)
-        preferred = self._today[self._task]
+        rng = self._rng("speak", label)
+        preferred = self._preferred(self._task, label)
         loss = felt_loss(felt, preferred, self._perception)
         meant = choose_intent(loss, felt, preferred, rng, self._speech)
         comparison = self._comparison(felt, label)
@@ -190,7 +202,7 @@ class SimulatedParticipant(BaseParticipant):
             return str(self._answers[label]["text"])
         kind = question_kind(question)
         said = self._request_of(label)
-        rng = keyed_rng(self._world.seed, "clarify", label)
+        rng = self._rng("clarify", label)
         meant = Intent(**said["intended"]) if said is not None else Intent("none", "none", "none")
         if kind != "repeat" and meant.parameter == "none" and said is not None:
             meant = self._think_again(said, rng)
@@ -215,9 +227,19 @@ class SimulatedParticipant(BaseParticipant):
         return None
 
     # -- hidden model ---------------------------------------------------------------------
+    def _rng(self, stream: str, label: str) -> Any:
+        return keyed_rng(self._world.seed, stream, *self._day_key, label)
+
+    def _preferred(self, task: str, label: str) -> Params:
+        """The preference at `label`: today's, moved by the trials walked this session before it
+        (`fatigue_shift_scale_pct_per_trial`; today's itself when that is 0)."""
+        return preference_after(self._today[task], self._walked(label), self._perception)
+
     def _comfort(self, felt: Params, label: str) -> float:
         return comfort(
-            felt_loss(felt, self._today[self._task], self._perception).total, self._walked(label), self._perception
+            felt_loss(felt, self._preferred(self._task, label), self._perception).total,
+            self._walked(label),
+            self._perception,
         )
 
     def _walked(self, label: str) -> int:
@@ -311,9 +333,13 @@ class SimulatedParticipant(BaseParticipant):
         delivered = board.walked_since(self._felt_mark)
         return applied if delivered is None else Params(delivered.scale_pct, delivered.delay_s)
 
-    def regret(self, task: str, params: Params) -> float:
-        """Simulation-only, after the fact: Likert points lost against the session's hidden optimum."""
-        return felt_loss(params, self._today[task], self._perception).total
+    def regret(self, task: str, params: Params, label: str | None = None) -> float:
+        """Simulation-only, after the fact: Likert points lost against the session's hidden optimum;
+        at protocol position `label` (`L1/T2/I3`: the trial that rated it) the optimum as it was
+        then (it moves with the trials walked under `fatigue_shift_scale_pct_per_trial`), without
+        one the session's start."""
+        preferred = self._today[task] if label is None else self._preferred(task, label)
+        return felt_loss(params, preferred, self._perception).total
 
 
 def question_kind(question: str) -> str:

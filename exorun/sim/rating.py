@@ -13,6 +13,12 @@ The model, per setting walked (scale %, delay s), against the preferred setting 
 - **rater noise and lapses**: Gaussian noise on the latent rating, and now and then a rating
   that has nothing to do with the setting (distraction, a misread scale).
 
+The preference itself may move (the drift scenario, off by default, synthetic): a change point
+between days (`shift_day`, `shift_scale_pct`, `shift_delay_s`: `stable_preference`) and a drift
+of the preferred scale within a session with the trials walked
+(`fatigue_shift_scale_pct_per_trial`: `preference_after`). The day-to-day jitter
+(`session_preference`) comes on top of the day's stable preference.
+
 `latent_rating` and `rating_probabilities` are the same model, sampled and as a likelihood: the
 digital twin (`exorun.sim.twin`) fits it to a study's records by maximum likelihood.
 """
@@ -26,10 +32,12 @@ import numpy as np
 from scipy.special import ndtr
 
 from exorun.safety import DELAY_MAX_S, SCALE_MAX_PCT
-from exorun.settings import Settings, number, probability
+from exorun.settings import Settings, integer, number, probability
 from exorun.types import Params
 
 LIKERT_MIN, LIKERT_MAX = 1, 7
+# Per trial: ten trials at the bound move the preferred scale across its whole range.
+MAX_FATIGUE_SHIFT_PCT = SCALE_MAX_PCT / 10
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -50,6 +58,18 @@ class PerceptionSettings(Settings):
     fatigue_per_trial: float = number(0.0, 1.0)  # comfort lost per trial walked this session
     drift_scale_sd_pct: float = number(0.0, 10.0)  # session-to-session variation of preferred scale
     drift_delay_sd_s: float = number(0.0, 0.1)  # session-to-session variation of preferred delay
+    # The drift scenario (synthetic; all off by default, and optional so that runs recorded before
+    # these keys existed resume unchanged): a change point between days, and a drift within a session.
+    shift_day: int = integer(0, default=0)  # first day (`user.day`) the shift applies on; 0: never
+    shift_scale_pct: float = number(-SCALE_MAX_PCT, SCALE_MAX_PCT, default=0.0)  # added to every preferred scale
+    shift_delay_s: float = number(-DELAY_MAX_S, DELAY_MAX_S, default=0.0)  # added to every preferred delay
+    # The preferred scale moves by this much per trial walked in the session (signed; fatigue).
+    fatigue_shift_scale_pct_per_trial: float = number(-MAX_FATIGUE_SHIFT_PCT, MAX_FATIGUE_SHIFT_PCT, default=0.0)
+
+
+# The drift scenario's keys: they move the preference, they are not part of the rating model the
+# digital twin fits (`exorun.sim.twin` leaves them out of a fit and of the profile it writes).
+SCENARIO_KEYS = ("shift_day", "shift_scale_pct", "shift_delay_s", "fatigue_shift_scale_pct_per_trial")
 
 
 @dataclass(frozen=True)
@@ -120,3 +140,23 @@ def session_preference(base: Params, rng: np.random.Generator, p: PerceptionSett
     scale = base.scale_pct + rng.normal(0.0, p.drift_scale_sd_pct) if p.drift_scale_sd_pct else base.scale_pct
     delay = base.delay_s + rng.normal(0.0, p.drift_delay_sd_s) if p.drift_delay_sd_s else base.delay_s
     return Params(float(np.clip(scale, 0.0, SCALE_MAX_PCT)), float(np.clip(delay, 0.0, DELAY_MAX_S)))
+
+
+def stable_preference(base: Params, day: int, p: PerceptionSettings) -> Params:
+    """The stable preference on `day` (`user.day`, from 1): the profile's, moved by the shift from
+    `shift_day` on (clipped to the envelope); the profile's itself before it or with `shift_day` 0."""
+    if not p.shift_day or day < p.shift_day:
+        return base
+    return Params(
+        float(np.clip(base.scale_pct + p.shift_scale_pct, 0.0, SCALE_MAX_PCT)),
+        float(np.clip(base.delay_s + p.shift_delay_s, 0.0, DELAY_MAX_S)),
+    )
+
+
+def preference_after(today: Params, trials_walked: int, p: PerceptionSettings) -> Params:
+    """The preference after `trials_walked` trials of the session (the count `comfort`'s fatigue
+    uses): today's, its scale moved by `fatigue_shift_scale_pct_per_trial` per trial, clipped."""
+    if not p.fatigue_shift_scale_pct_per_trial:
+        return today
+    scale = today.scale_pct + p.fatigue_shift_scale_pct_per_trial * trials_walked
+    return Params(float(np.clip(scale, 0.0, SCALE_MAX_PCT)), today.delay_s)

@@ -64,7 +64,7 @@ from exorun.records.interaction import Interaction
 from exorun.records.jsonl import read_json, read_jsonl
 from exorun.records.validate import check_calibration, check_progress, read_interactions
 from exorun.safety import DELAY_MAX_S, SCALE_MAX_PCT
-from exorun.sim.rating import LIKERT_MAX, LIKERT_MIN, PerceptionSettings, rating_probabilities
+from exorun.sim.rating import LIKERT_MAX, LIKERT_MIN, SCENARIO_KEYS, PerceptionSettings, rating_probabilities
 from exorun.sim.speech import packaged_lexicon
 from exorun.types import Params
 
@@ -549,7 +549,7 @@ class TwinFit:
     participant: str
     tasks: tuple[str, ...]
     preferences: dict[str, dict[str, Estimate]]  # task → scale_pct / delay_s
-    perception: dict[str, Estimate]  # every PerceptionSettings key; fitted or the base's
+    perception: dict[str, Estimate]  # every PerceptionSettings key but SCENARIO_KEYS; fitted or the base's
     reliability: dict[str, Estimate]  # scale / delay: share of requests naming today's direction
     loglik: float
     loglik_ratings: float
@@ -1164,7 +1164,10 @@ def _result(
             prefs[task] = {"scale_pct": estimate(pos, "lin", drift_s), "delay_s": estimate(k + pos, "lin", drift_d)}
         else:
             prefs[task] = {"scale_pct": _fixed(ps[j]), "delay_s": _fixed(pd[j])}
-    perception = {name: _fixed(v) for name, v in dataclasses.asdict(base_perception).items()}
+    # The rating model's keys; the drift scenario's (SCENARIO_KEYS) are no part of it: a twin has none.
+    perception = {
+        name: _fixed(v) for name, v in dataclasses.asdict(base_perception).items() if name not in SCENARIO_KEYS
+    }
     for i, name in enumerate(layout.free):
         perception[name] = estimate(2 * k + i, SPACES[name][0])
     reliability = {"scale": _fixed(1.0), "delay": _fixed(1.0)}
@@ -1462,6 +1465,7 @@ def twin_profile(
     return {
         "id": twin_id,
         "kind": "simulated",
+        "day": 1,
         "description": (
             f"fitted digital twin (synthetic) of participant {fit.participant} from {fit.n_rated} interactions "
             f"in {sessions} session(s) (exorun-twin)"
