@@ -158,22 +158,32 @@ def table(by_fw: dict[str, list[Unit]], laps: int, resamples: int) -> dict[str, 
 def paired_change(
     by_fw: dict[str, list[Unit]], fw: str, ref: str, key: str, lap: int | None, resamples: int
 ) -> tuple[float, float, float]:
-    """(mean fw − mean ref) / mean ref over the same (seed, participant) units, with a paired CI."""
-    get = dict((k, g) for k, _, g, _ in STATS)[key]
+    """(fw − ref) / ref over the same (seed, participant) units, with a paired bootstrap CI: for a
+    per-unit statistic the mean of unit means, for a pooled one the mean over the units' items."""
     a = {(u.seed, u.participant): u for u in by_fw[ref]}
     b = {(u.seed, u.participant): u for u in by_fw[fw]}
     keys = sorted(set(a) & set(b))
+    per_unit = dict((k, g) for k, _, g, _ in STATS)
+    pooled = dict((k, g) for k, _, g, _ in POOLED)
 
-    def per(unit: Unit) -> float:
-        return float(np.mean([get(v) for k, v in unit.laps.items() if lap is None or k == lap]))
+    def items(unit: Unit) -> list[float]:
+        laps = [v for k, v in unit.laps.items() if lap is None or k == lap]
+        if key in per_unit:
+            return [float(np.mean([per_unit[key](v) for v in laps]))]
+        return [float(x) for x in pooled[key](laps)]
 
-    ra = np.array([per(a[k]) for k in keys])
-    rb = np.array([per(b[k]) for k in keys])
+    ia = [items(a[k]) for k in keys]
+    ib = [items(b[k]) for k in keys]
+
+    def change(idx: np.ndarray) -> float:
+        xa = [x for i in idx for x in ia[i]]
+        xb = [x for i in idx for x in ib[i]]
+        return (np.mean(xb) - np.mean(xa)) / np.mean(xa) if xa and xb else float("nan")
+
     rng = np.random.default_rng(0)
-    idx = rng.integers(0, len(keys), (resamples, len(keys)))
-    boots = (rb[idx].mean(axis=1) - ra[idx].mean(axis=1)) / ra[idx].mean(axis=1)
-    lo, hi = np.percentile(boots, [2.5, 97.5])
-    return float((rb.mean() - ra.mean()) / ra.mean()), float(lo), float(hi)
+    boots = [change(rng.integers(0, len(keys), len(keys))) for _ in range(resamples)]
+    lo, hi = np.nanpercentile(boots, [2.5, 97.5])
+    return float(change(np.arange(len(keys)))), float(lo), float(hi)
 
 
 def _fmt(fmt: str, v: tuple) -> str:
@@ -325,7 +335,7 @@ def main() -> None:
             if fw == args.reference:
                 continue
             changes[fw] = {}
-            for key in ("capped_per_task", "episodes_started", "iterations_per_task"):
+            for key in ("capped_per_task", "episodes_started", "iterations_per_task", "capped_per_episode"):
                 for lap in [*range(1, args.laps + 1), None]:
                     changes[fw][f"{key}/{'all' if lap is None else f'lap_{lap}'}"] = paired_change(
                         by_fw, fw, args.reference, key, lap, args.resamples
@@ -369,6 +379,8 @@ def targets(result: dict[str, Any], changes: dict[str, Any], laps: int, ref: str
     rows = [
         ("≥ 40 % fewer iterations to satisfaction per task, all laps", ch["capped_per_task/all"][0] <= -0.40,
          _fmt("{:+.0%}", ch["capped_per_task/all"])),
+        ("≥ 40 % fewer iterations to satisfaction per started episode, all laps",
+         ch["capped_per_episode/all"][0] <= -0.40, _fmt("{:+.0%}", ch["capped_per_episode/all"])),
         ("lap-2 one-shot ≥ 85 % (per task)", f4["lap_2"]["task_one_shot"][0] >= 0.85,
          _fmt("{:.0%}", f4["lap_2"]["task_one_shot"])),
         ("lap-2 one-shot ≥ 85 % (per started episode, the thesis's)",
