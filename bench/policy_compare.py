@@ -300,7 +300,14 @@ def main() -> None:
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--resamples", type=int, default=1000)
     ap.add_argument("--tuning", action="store_true", help="allow seeds ≥ 1000 (tuning cohorts only)")
-    ap.add_argument("overrides", nargs="*", help="extra exorun overrides for every study")
+    ap.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="an exorun override for every study (repeatable), e.g. --set model=nlp",
+    )
     args = ap.parse_args()
     if not args.tuning and any(s >= 1000 for s in args.seeds):
         raise SystemExit("evaluation seeds are 0–999; pass --tuning to run a tuning cohort")

@@ -31,7 +31,8 @@ def run(out: Path, seed: int, cohort: int, t: float, forget: float) -> dict:
     cmd = [
         sys.executable, str(BENCH), "--out", str(where), "--seeds", str(seed), "--cohort", str(cohort),
         "--frameworks", "f4", "--tuning", "--resamples", "200",
-        "framework=f4", f"framework.temperature={t}", f"framework.guards.per_episode={forget}",
+        "--set", "framework=f4", "--set", f"framework.temperature={t}",
+        "--set", f"framework.guards.per_episode={forget}",
     ]  # fmt: skip
     proc = subprocess.run(cmd, capture_output=True, text=True)
     if proc.returncode != 0:
