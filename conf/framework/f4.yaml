@@ -9,6 +9,7 @@ loop: true               # iterate while Likert < 5
 max_iterations: 6        # the same cap as F3
 learn_from: own
 temperature: 0.3         # exploration: tempered Thompson sampling (1 = Thompson, towards 0 = most probable)
+vague: sample            # a request with no direction: sampled as any other (sample) or the belief's best guess (best)
 preempt: true            # at each task's start, apply the task's most promising setting
 grid_points: 61          # candidate ideals per parameter: 0.5 % and 5 ms apart
 prior:                   # the population prior a new participant starts from: fitted by

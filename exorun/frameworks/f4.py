@@ -51,6 +51,7 @@ from exorun.settings import (
     Wiring,
     boolean,
     check_number,
+    choice,
     integer,
     number,
     probability,
@@ -140,6 +141,7 @@ class F4Policy:
         temperature: float,
         amount_weight: float,
         preempt: bool,
+        vague: str = "sample",
         seed: int,
         loop: bool = True,
         max_iterations: int = 6,
@@ -157,6 +159,7 @@ class F4Policy:
         self.temperature = temperature
         self.amount_weight = amount_weight
         self.preempts = preempt
+        self.vague = vague
         self.seed = seed
         self._flat_vars = {p: float(np.var(axes.axis(p))) for p in PARAMS}
         self._reset()
@@ -283,6 +286,8 @@ class F4Policy:
         """The tempered sampling distribution over the cells this request allows."""
         params = acted(interpretation.parameters_to_change)
         sign = SIGNS.get(interpretation.direction)
+        if sign is None and self.vague == "best":
+            return self._best_guess(post, params, current), params
         if len(params) == 1:
             axis = 1 if params[0] == "scale" else 0
             q = tempered(post.sum(axis=axis), self.temperature)
@@ -304,6 +309,33 @@ class F4Policy:
             total = q.sum()
             q = allowed / allowed.sum() if total <= 0 else q / total
         return q, params
+
+    def _best_guess(self, post: Array, params: tuple[str, ...], current: Params) -> Array:
+        """A request with no direction says only "not this": the belief's mean or most probable
+        setting for the named parameter(s), whichever it gives the higher probability of a rating
+        ≥ 5 (the other parameter keeps its value). Deterministic: a one-hot over the cells."""
+        m = moments(post, self.axes)
+        i, j = np.unravel_index(int(np.argmax(post)), post.shape)
+        guesses = {
+            "mean": {
+                "scale": _snap(m.scale_mean, self.axes.scale_pct),
+                "delay": _snap(m.delay_mean, self.axes.delay_s),
+            },
+            "mode": {"scale": float(self.axes.scale_pct[i]), "delay": float(self.axes.delay_s[j])},
+        }
+        best, best_p = None, -1.0
+        for guess in guesses.values():
+            values = {"scale": current.scale_pct, "delay": current.delay_s}
+            for p in params:
+                values[p] = guess[p]
+            odds = self.satisfaction(post, Params(values["scale"], values["delay"]))
+            if odds > best_p:
+                best, best_p = values, odds
+        assert best is not None
+        index = tuple(self.axes.nearest(p, best[p]) for p in params)
+        q = np.zeros(self.axes.shape if len(params) == 2 else len(self.axes.axis(params[0])))
+        q[index] = 1.0
+        return q
 
     def _choose(
         self, post: Array, interpretation: Interpretation, current: Params, label: str
@@ -603,6 +635,7 @@ class F4Settings(FrameworkSettings):
     POLICY: ClassVar[type[F4Policy]] = F4Policy
 
     temperature: float = number(0.01, 10.0)
+    vague: str = choice("sample", "best")  # a request with no direction: sampled, or the best guess
     preempt: bool = boolean()
     grid_points: int = integer(5, 301)
     prior: PriorSettings = section(PriorSettings)  # noqa: RUF009 (a dataclasses.field)
@@ -630,6 +663,7 @@ class F4Settings(FrameworkSettings):
             temperature=self.temperature,
             amount_weight=s.amount_weight,
             preempt=self.preempt,
+            vague=self.vague,
             seed=wiring.seed,
             loop=self.loop,
             max_iterations=self.max_iterations,
