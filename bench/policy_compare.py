@@ -48,7 +48,7 @@ class Unit:
     framework: str
     laps: dict[int, dict[str, Any]]  # lap → lap_effort + terminal Likert and regret lists
     regret_by_interaction: list[float]
-    distance_by_episode: list[tuple[float, float]]  # |settled − hidden| (scale %, delay s) per episode
+    distance_by_task: list[tuple[float, float]]  # |setting a task ended with − hidden| (scale %, delay s)
 
 
 def run_study(out: Path, seed: int, cohort: int, laps: int, frameworks: list[str], extra: list[str]) -> Path:
@@ -85,10 +85,9 @@ def read_units(study: Path, seed: int) -> list[Unit]:
             effort["terminal_likert"] = [e[-1].likert for e in eps]
             effort["regret"] = [regret[e[-1].record_id] for e in eps if e[-1].record_id in regret]
             laps[lap] = effort
-            for e in eps:
-                pref = hidden[e[-1].task]
-                after = e[-1].params_after
-                distance.append((abs(after.scale_pct - pref["scale_pct"]), abs(after.delay_s - pref["delay_s"])))
+        for line in read_jsonl(session / "progress.jsonl"):  # the setting each task ended with
+            pref, ended = hidden[line["task"]], line["params"]
+            distance.append((abs(ended["scale_pct"] - pref["scale_pct"]), abs(ended["delay_s"] - pref["delay_s"])))
         units.append(
             Unit(
                 seed,
@@ -261,7 +260,7 @@ def figures(by_fw: dict[str, list[Unit]], result: dict[str, Any], laps: int, out
     fig, axes = plt.subplots(1, 2, figsize=(12, 4.2))
     for fw in [f for f in fws if f in ("f3", "f4", "f2_loop")]:
         for k, ax in enumerate(axes):
-            series = [[d[k] for d in u.distance_by_episode] for u in by_fw[fw]]
+            series = [[d[k] for d in u.distance_by_task] for u in by_fw[fw]]
             for s in series[:30]:
                 ax.plot(range(1, len(s) + 1), s, color=colors[fw], alpha=0.08, lw=0.8)
             n = max(len(s) for s in series)
@@ -272,11 +271,14 @@ def figures(by_fw: dict[str, list[Unit]], result: dict[str, Any], laps: int, out
     axes[0].set_ylabel("|settled scale − hidden preference|, %")
     axes[1].set_ylabel("|settled delay − hidden preference|, s")
     for ax in axes:
-        ax.set_xlabel("episode (in session order)")
+        ax.set_xlabel("task walked (in session order; 5 per lap)")
         ax.set_ylim(bottom=0)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
-    fig.suptitle("Settings converging to each simulated person's hidden preference (thin: one person)", fontsize=10)
+    fig.suptitle(
+        "The setting each task ended with against the simulated person's hidden preference (thin: one person)",
+        fontsize=10,
+    )
     fig.tight_layout()
     paths += _save(fig, out / "convergence")
     plt.close("all")
