@@ -11,6 +11,7 @@ test:
 
 bench:
 	python3 bench/bench_foundation.py
+	python3 bench/bench_policy.py
 	python3 bench/bench_studies.py
 	python3 bench/bench_vlm.py
 	python3 bench/bench_hardware.py

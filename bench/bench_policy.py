@@ -2,7 +2,7 @@
 
 Each policy walks the same scripted participant history: per step a request (which parameter,
 which way, a proposed step), `propose`, then `learn` of the rated record, over 5 tasks × 3 laps
-× up to 3 iterations, 5 repetitions interleaved, numpy's thread pools pinned to one thread.
+× up to 3 iterations, 20 repetitions interleaved, numpy's thread pools pinned to one thread.
 Prints the median and the 90th percentile per decision (propose + learn) and F4's ratio to F3.
 Target for F4: median ≤ 1 ms on these 2-core machines.
 
@@ -28,7 +28,7 @@ from exorun.interpret.schema import TASKS, Interpretation
 from exorun.records.interaction import Interaction, record_id
 from exorun.types import Params
 
-REPETITIONS = 5
+REPETITIONS = 20
 
 
 def script(seed: int) -> list[tuple[str, int, int, int, str, str, int]]:

@@ -30,7 +30,7 @@ user:
 study:
   name: drift
   participants: [p1, p2, p3]
-  frameworks: [f3, random_mask]
+  frameworks: [f3, random_mask, f4, f4_static]
   order: declared
   paired_seeds: true
   days: 3

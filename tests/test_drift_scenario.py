@@ -228,7 +228,11 @@ def test_the_drift_protocol_shifts_every_cohort_participant_from_day_3(study_cfg
 
     cfg = compose("config", overrides=["protocol=drift", "tracking=none", "cohort=4"])
     validate_study(cfg)
-    assert cfg.study.days == 3 and list(cfg.study.frameworks) == ["f3", "random_mask"] and cfg.track.laps == 2
+    assert (
+        cfg.study.days == 3
+        and list(cfg.study.frameworks) == ["f3", "random_mask", "f4", "f4_static"]
+        and cfg.track.laps == 2
+    )
     plan = plan_sessions(cfg.study, int(cfg.seed), 4)
     assert len(plan) == 4 * 3 * 2
     for planned in plan[::5]:

@@ -176,6 +176,8 @@ class F4Policy:
         # Any task's evidence moves every task's prior (the person offset): one version for all.
         self._version = 0
         self._priors: dict[str, tuple[int, Array]] = {}
+        self._said: tuple[tuple[Interpretation, Params], dict[str, Array]] | None = None
+        self._not_enough: tuple[Params, Array] | None = None
 
     def _belief(self, task: str) -> Belief:
         if task not in self.beliefs:
@@ -229,7 +231,23 @@ class F4Policy:
         return b._moments
 
     def _request_loglik(self, interpretation: Interpretation, current: Params) -> dict[str, Array]:
-        """The 1-D log-likelihood of what this request says, per parameter it names."""
+        """The 1-D log-likelihood of what this request says, per parameter it names (the last one
+        is kept: `propose` and the `learn` of its record read the same request)."""
+        key = (interpretation, current)
+        if self._said is not None and self._said[0] == key:
+            return self._said[1]
+        out = self._read_request(interpretation, current)
+        self._said = (key, out)
+        return out
+
+    def _unsatisfied(self, setting: Params) -> Array:
+        """log P(rating < 5) of `setting` over the grid (the last one is kept, as above)."""
+        if self._not_enough is None or self._not_enough[0] != setting:
+            latent = latent_rating(self.axes, *_pair(setting), self.rater)
+            self._not_enough = (setting, unsatisfied_logprob(latent, self.rater))
+        return self._not_enough[1]
+
+    def _read_request(self, interpretation: Interpretation, current: Params) -> dict[str, Array]:
         sign = SIGNS.get(interpretation.direction)
         if sign is None or interpretation.parameters_to_change == "none":
             return {}
@@ -369,7 +387,7 @@ class F4Policy:
         for p, ll in self._request_loglik(interpretation, current).items():
             logpost = logpost + self._as_grid(p, ll)
         if not self._episode.open:  # asking at all says the setting walked was not good enough
-            logpost = logpost + unsatisfied_logprob(latent_rating(self.axes, *_pair(current), self.rater), self.rater)
+            logpost = logpost + self._unsatisfied(current)
         return normalise(logpost)
 
     def action_distribution(
@@ -448,7 +466,7 @@ class F4Policy:
         b = self._belief(task)
         before = record.params_before
         if record.iteration == 1:  # the episode began: the setting walked was not good enough
-            b.loglik += unsatisfied_logprob(latent_rating(self.axes, *_pair(before), self.rater), self.rater)
+            b.loglik += self._unsatisfied(before)
         statements = []
         for p, ll in self._request_loglik(record.interpretation, before).items():
             s = Statement(task, p, ll, 1.0)

@@ -38,10 +38,15 @@ _DPHI = np.diff(_PHI)
 
 
 def normal_cdf(z: Array) -> Array:
-    x = np.clip((np.asarray(z) + 8.0) * _STEPS_PER_SD, 0.0, len(_DPHI) - 1e-9)
+    x = np.asarray(z, dtype=float) + 8.0  # a new array: the rest works in place
+    x *= _STEPS_PER_SD
+    np.clip(x, 0.0, len(_DPHI) - 1e-9, out=x)
     i = x.astype(np.intp)
-    return _PHI[i] + (x - i) * _DPHI[i]
-
+    x -= i  # the fraction of a step
+    out = _DPHI[i]
+    out *= x
+    out += _PHI[i]
+    return out
 
 @dataclass(frozen=True)
 class Axes:
@@ -128,10 +133,16 @@ def rating_logprob(latent: Array, likert: int, rater: RaterModel) -> Array:
     """log P(rating = likert | latent): ordered probit, ratings 1 and 7 open-ended, with lapses."""
     k = int(likert)
     sd = rater.noise_sd
-    upper = 1.0 if k == LIKERT_MAX else normal_cdf((_EDGES[k - 1] - latent) / sd)
-    lower = 0.0 if k == 1 else normal_cdf((_EDGES[k - 2] - latent) / sd)
-    return np.log((1.0 - rater.lapse) * np.maximum(upper - lower, 0.0) + rater.lapse / LIKERT_MAX)
-
+    if k == LIKERT_MAX:
+        p = 1.0 - normal_cdf((_EDGES[k - 2] - latent) / sd)
+    elif k == 1:
+        p = normal_cdf((_EDGES[0] - latent) / sd)
+    else:  # the tabulated CDF is monotone, so the difference is never negative
+        p = normal_cdf((_EDGES[k - 1] - latent) / sd)
+        p -= normal_cdf((_EDGES[k - 2] - latent) / sd)
+    p *= 1.0 - rater.lapse
+    p += rater.lapse / LIKERT_MAX
+    return np.log(p, out=p)
 
 def satisfied_prob(latent: Array, rater: RaterModel) -> Array:
     """P(rating ≥ 5 | latent)."""
