@@ -48,6 +48,7 @@ def normal_cdf(z: Array) -> Array:
     out += _PHI[i]
     return out
 
+
 @dataclass(frozen=True)
 class Axes:
     """The candidate ideals: `scale_pct` × `delay_s`, both ends of the safe range included."""
@@ -143,6 +144,7 @@ def rating_logprob(latent: Array, likert: int, rater: RaterModel) -> Array:
     p *= 1.0 - rater.lapse
     p += rater.lapse / LIKERT_MAX
     return np.log(p, out=p)
+
 
 def satisfied_prob(latent: Array, rater: RaterModel) -> Array:
     """P(rating ≥ 5 | latent)."""
