@@ -21,7 +21,6 @@ from collections import defaultdict
 from pathlib import Path
 
 import numpy as np
-import yaml
 
 from exorun.records.validate import read_interactions
 
@@ -32,11 +31,8 @@ def settled(study: Path, framework: str) -> dict[tuple[str, str], tuple[float, f
     """(participant, task) → the terminal (scale %, delay s) of the last satisfied episode."""
     out: dict[tuple[str, str], tuple[float, float]] = {}
     for session in sorted((study / "sessions").iterdir()):
-        cfg = yaml.safe_load((session / "config.yaml").read_text())
-        if cfg["framework"]["name"] != framework:
-            continue
-        for r in read_interactions(session / "interactions.jsonl"):
-            if r.episode_end == "satisfied":
+        for r in read_interactions(session / "interactions.jsonl"):  # the records alone
+            if r.framework == framework and r.episode_end == "satisfied":
                 out[(r.participant, r.task)] = (r.params_after.scale_pct, r.params_after.delay_s)
     return out
 

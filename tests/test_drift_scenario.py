@@ -234,7 +234,7 @@ def test_the_drift_protocol_shifts_every_cohort_participant_from_day_3(study_cfg
         and cfg.track.laps == 2
     )
     plan = plan_sessions(cfg.study, int(cfg.seed), 4)
-    assert len(plan) == 4 * 3 * 2
+    assert len(plan) == 4 * 3 * 4  # people × days × frameworks
     for planned in plan[::5]:
         scfg = session_config(["protocol=drift", "tracking=none", "cohort=4"], planned, cfg, tmp_path)
         assert scfg.user.id == planned.participant and scfg.user.day == planned.day

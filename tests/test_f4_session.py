@@ -34,11 +34,15 @@ def test_f4_preempts_at_task_start_and_records_what_it_set(cli, tmp_path):
 
 
 @pytest.mark.slow  # real exorun processes
-def test_f4_killed_mid_episode_resumes_to_the_uninterrupted_records(cli, tmp_path):
-    cli(*COMMON, "hydra.run.dir=ref")
+@pytest.mark.parametrize("framework", ["f4", "f4_static"])
+@pytest.mark.parametrize("where", ["mid_episode", "episode_end"])
+def test_f4_killed_resumes_to_the_uninterrupted_records_and_progress(cli, tmp_path, framework, where):
+    common = (*COMMON, f"framework={framework}")
+    cli(*common, "hydra.run.dir=ref")
     ref = read_jsonl(tmp_path / "ref" / "interactions.jsonl")
-    kill_at = next(i for i, r in enumerate(ref) if r["episode_end"] is None) + 1
-    killed = cli(*COMMON, "hydra.run.dir=k", f"debug.sigkill_after_records={kill_at}", check=False)
+    ends = {"mid_episode": lambda r: r["episode_end"] is None, "episode_end": lambda r: r["episode_end"] is not None}
+    kill_at = next(i for i, r in enumerate(ref) if ends[where](r)) + 1
+    killed = cli(*common, "hydra.run.dir=k", f"debug.sigkill_after_records={kill_at}", check=False)
     assert killed.returncode in (-signal.SIGKILL, 128 + signal.SIGKILL)
     cli("resume=k")
     assert _stable(read_jsonl(tmp_path / "k" / "interactions.jsonl")) == _stable(ref)

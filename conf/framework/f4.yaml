@@ -1,7 +1,9 @@
 # F4 — a Bayesian model of each person's preferred setting per task, the feedback loop and
 # pre-emptive settings at each task's start (exorun's own policy; docs/policies.md).
-# Every number below was chosen on TUNING participants only (cohort seed 12000, see
-# scripts/tune_f4.py and docs/policies.md), never on the participants or seeds that evaluate it.
+# The prior was fitted, and temperature, vague and guards.per_episode were chosen, on TUNING
+# participants only (cohort seed 12000: scripts/fit_f4_prior.py, scripts/tune_f4.py), never on the
+# participants or seeds that evaluate it. The rater, statement and other guard values are round
+# assumptions set by hand before any run (docs/policies.md).
 name: f4
 _target_: exorun.frameworks.f4.F4Settings
 kind: preference

@@ -18,6 +18,7 @@ followed. See docs/policies.md.
 
 from __future__ import annotations
 
+import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, ClassVar
@@ -61,6 +62,7 @@ from exorun.settings import (
 from exorun.types import Params, keyed_rng
 
 PARAMS = ("scale", "delay")
+ITERATION = re.compile(r"/I(\d+)(?:/|$)")
 SIGNS = {"increase": 1.0, "decrease": -1.0}
 KNOWN_TASKS = tuple(t for t in TASKS if t != "unknown")
 # A task whose own evidence leaves its ideal this uncertain (as a share of a flat belief's
@@ -284,7 +286,7 @@ class F4Policy:
 
     def propose(self, interpretation: Interpretation, current: Params, label: str) -> Decision:
         task = interpretation.locomotion_task
-        post = self._request_posterior(interpretation, current)
+        post = self._request_posterior(interpretation, current, label)
         chosen, propensity, mask_size = self._choose(post, interpretation, current, label)
         m = moments(post, self.axes)
         detail: dict[str, Any] = {
@@ -373,11 +375,13 @@ class F4Policy:
             values["scale"], values["delay"] = float(self.axes.scale_pct[i]), float(self.axes.delay_s[j])
         return Params(values["scale"], values["delay"]), float(flat[cell]), int(np.count_nonzero(flat))
 
-    def _request_distribution(self, interpretation: Interpretation, current: Params) -> tuple[Array, tuple[str, ...]]:
+    def _request_distribution(
+        self, interpretation: Interpretation, current: Params, label: str
+    ) -> tuple[Array, tuple[str, ...]]:
         """What `propose` samples from for this request in the current state."""
-        return self._candidates(self._request_posterior(interpretation, current), interpretation, current)
+        return self._candidates(self._request_posterior(interpretation, current, label), interpretation, current)
 
-    def _request_posterior(self, interpretation: Interpretation, current: Params) -> Array:
+    def _request_posterior(self, interpretation: Interpretation, current: Params, label: str) -> Array:
         """The task's belief with this request's own evidence added (not learnt until rated)."""
         task = interpretation.locomotion_task
         logpost = self.log_prior(task)
@@ -386,15 +390,23 @@ class F4Policy:
             logpost = logpost + b.loglik
         for p, ll in self._request_loglik(interpretation, current).items():
             logpost = logpost + self._as_grid(p, ll)
-        if not self._episode.open:  # asking at all says the setting walked was not good enough
+        if self._first_of_episode(label):  # asking at all says the setting walked was not good enough
             logpost = logpost + self._unsatisfied(current)
         return normalise(logpost)
+
+    def _first_of_episode(self, label: str) -> bool:
+        """The episode's first request (`…/I1`): the same test `learn` makes with the record's
+        iteration, so the belief a proposal came from is the one its record teaches, in a resumed
+        session too. A label without an iteration (a caller outside a session): where the last
+        learnt record left the episode."""
+        found = ITERATION.search(label)
+        return not self._episode.open if found is None else int(found.group(1)) == 1
 
     def action_distribution(
         self, interpretation: Interpretation, current: Params, label: str
     ) -> list[tuple[Params, float]]:
         """Every setting `propose` may return here, with its probability (they sum to 1)."""
-        q, params = self._request_distribution(interpretation, current)
+        q, params = self._request_distribution(interpretation, current, label)
         out = []
         for index in zip(*np.nonzero(q), strict=True):
             values = {"scale": current.scale_pct, "delay": current.delay_s}
@@ -407,7 +419,7 @@ class F4Policy:
         self, interpretation: Interpretation, current: Params, label: str, proposed: Params
     ) -> float:
         """P(propose gives `proposed`) in the current state: the tempered mass of its cell."""
-        q, params = self._request_distribution(interpretation, current)
+        q, params = self._request_distribution(interpretation, current, label)
         kept = {"scale": current.scale_pct, "delay": current.delay_s}
         new = {"scale": proposed.scale_pct, "delay": proposed.delay_s}
         index = []
@@ -487,7 +499,8 @@ class F4Policy:
 
     # -- guards ---------------------------------------------------------------------------------
     def _check_rater(self, task: str, logp: Array, record: Interaction) -> None:
-        """A rating the belief found very unlikely: later ratings weigh less (inconsistent rater)."""
+        """A rating the belief found very unlikely: it and every later rating of this participant
+        weigh less (an inconsistent rater); the weight is the participant's, across tasks and days."""
         b = self.beliefs[task]
         if b.evidence < 2:  # too little known to be surprised
             return

@@ -143,6 +143,7 @@ def rating_logprob(latent: Array, likert: int, rater: RaterModel) -> Array:
         p -= normal_cdf((_EDGES[k - 2] - latent) / sd)
     p *= 1.0 - rater.lapse
     p += rater.lapse / LIKERT_MAX
+    np.maximum(p, 1e-300, out=p)  # without lapses a far cell is 0: finite, so discounting never makes NaN
     return np.log(p, out=p)
 
 

@@ -254,8 +254,10 @@ class Session:
         if (c.lap, c.task_index) in self._done_tasks:
             return S.TASK_END
         if (c.lap, c.task_index) == self._episode_done_at:
-            # Resumed right after this task's episode ended: the task is over, not re-asked.
+            # Resumed right after this task's episode ended: the task is over, not re-asked; what
+            # was set at its start is carried to its progress line from the episode's context.
             self._episode_done_at = None
+            c.preempt = self._saved_preempt(c.lap, c.task_index)
             return S.TASK_END
         self.parts.participant.begin_task(task.name, task.environment)
         # The participant walks the setting carried over (a fresh or resumed device is at zero).
@@ -430,6 +432,13 @@ class Session:
         c.pitch_rel_deg, c.frame, c.recaptured = saved.pitch_rel_deg, saved.frame, saved.recaptured
         c.preempt = saved.preempt
         return True
+
+    def _saved_preempt(self, lap: int, task_index: int) -> dict[str, Any] | None:
+        """What a pre-empting policy set at this task's start, from its last episode's context."""
+        for _, saved in reversed(self._saved_episodes):
+            if (saved["lap"], saved["task_index"]) == (lap, task_index):
+                return saved.get("preempt")
+        return None
 
     def _load_context(self) -> SavedContext | None:
         """The context the episode a resume re-enters was captured with, if it is to be reused."""
