@@ -32,12 +32,12 @@ from exorun.types import Params
 MARGIN = 0.5  # Likert points: "back to the level before the change"
 
 
-def run(out: Path, cohort: int, seed: int, frameworks: list[str]) -> Path:
+def run(out: Path, cohort: int, seed: int, frameworks: list[str], extra: list[str]) -> Path:
     if (out / "summary.json").exists():
         return out
     cmd = [
         "exorun", "protocol=drift", f"cohort={cohort}", f"seed={seed}", f"study.frameworks=[{','.join(frameworks)}]",
-        "tracking=none", "ui.progress=false", "study.bootstrap_resamples=100", f"hydra.run.dir={out}",
+        "tracking=none", "ui.progress=false", "study.bootstrap_resamples=100", f"hydra.run.dir={out}", *extra,
     ]  # fmt: skip
     proc = subprocess.run(cmd, capture_output=True, text=True)
     if proc.returncode != 0:
@@ -73,13 +73,14 @@ def summarise(rows: dict[tuple[str, str], list[dict[str, Any]]], change_day: int
     result: dict[str, Any] = {}
     for fw in sorted({fw for fw, _ in rows}):
         people = [p for f, p in rows if f == fw]
-        before, after, recovered = [], [], []
+        before, after, recovered, later_days = [], [], [], []
         for p in people:
             seq = rows[(fw, p)]
             pre = [r for r in seq if r["day"] == change_day - 1]
             last_lap = max(r["lap"] for r in pre)
             level = float(np.mean([r["regret"] for r in pre if r["lap"] == last_lap]))
             post = [r for r in seq if r["day"] >= change_day]
+            later_days += [r["regret"] for r in seq if r["day"] >= 2]
             before.append(level)
             after.append([r["regret"] for r in post])
             episodes = 0
@@ -97,6 +98,8 @@ def summarise(rows: dict[tuple[str, str], list[dict[str, Any]]], change_day: int
             "people": len(people),
             "regret_before": float(np.mean(before)),
             "regret_after_by_task": curve,
+            "regret_after_mean_10_tasks": float(np.mean(curve[:10])),
+            "regret_after_day_1": float(np.mean(later_days)),  # every task from day 2 on: what tuning minimises
             "recovered_after_episodes_median": float(np.median(done)) if done else None,
             "recovered_share": len(done) / len(recovered),
             "recovered_within_two_episodes": sum(1 for r in done if r <= 2) / len(recovered),
@@ -137,8 +140,19 @@ def main() -> None:
     ap.add_argument("--cohort", type=int, default=30)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--frameworks", nargs="+", default=["f3", "random_mask", "f4", "f4_static"])
+    ap.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="an exorun override for the study (repeatable)",
+    )
+    ap.add_argument("--tuning", action="store_true", help="allow a seed ≥ 1000 (tuning cohorts only)")
     args = ap.parse_args()
-    study = run(args.out, args.cohort, args.seed, args.frameworks)
+    if (args.seed >= 1000) != args.tuning:
+        raise SystemExit("evaluation seeds are 0–999; a tuning seed (≥ 1000) needs --tuning, and --tuning needs one")
+    study = run(args.out, args.cohort, args.seed, args.frameworks, args.overrides)
     cfg = OmegaConf.load(study / "config.yaml")
     change_day = int(cfg.user.perception.shift_day)
     result = summarise(task_regrets(study), change_day)
@@ -147,9 +161,13 @@ def main() -> None:
         f"drift study: {args.cohort} simulated participants, seed {args.seed}, change point on day {change_day} "
         f"({p.shift_scale_pct:+g} %, {p.shift_delay_s:+g} s); SYNTHETIC"
     )
-    print(f"{'fw':>11} {'regret before':>13}  regret per task after the change (first 10)   recovered after (median)")
+    print(
+        f"{'fw':>11} {'regret before':>13}  regret per task after the change (first 10) (mean) recovered after (median)"
+    )
     for fw, r in result.items():
-        curve = " ".join(f"{v:4.2f}" for v in r["regret_after_by_task"][:10])
+        curve = (
+            " ".join(f"{v:4.2f}" for v in r["regret_after_by_task"][:10]) + f" ({r['regret_after_mean_10_tasks']:.2f})"
+        )
         med = r["recovered_after_episodes_median"]
         print(
             f"{fw:>11} {r['regret_before']:>13.2f}  {curve}   {'—' if med is None else f'{med:g}'} episodes "

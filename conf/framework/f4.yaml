@@ -1,6 +1,6 @@
 # F4 — a Bayesian model of each person's preferred setting per task, the feedback loop and
 # pre-emptive settings at each task's start (exorun's own policy; docs/policies.md).
-# The prior was fitted, and temperature, vague and guards.per_episode were chosen, on TUNING
+# The prior was fitted, and temperature, vague, guards.per_episode and guards.per_session were chosen, on TUNING
 # participants only (cohort seed 12000: scripts/fit_f4_prior.py, scripts/tune_f4.py), never on the
 # participants or seeds that evaluate it. The rater, statement and other guard values are round
 # assumptions set by hand before any run (docs/policies.md).
@@ -41,5 +41,5 @@ guards:
   drop_likert: 2         # a requested change rated ≥ 2 below the setting before contradicts the request
   contradicted_weight: 0.2
   surprise_p: 0.02       # a rating the belief gave < 2 % makes later ratings weigh less
-  per_session: 0.5       # evidence weight kept when a new session (day) begins
+  per_session: 0.1       # evidence weight kept when a new session (day) begins (tuned on the drift protocol, seed 12000)
   per_episode: 1.0       # ... when a new episode begins (1: no forgetting within a session)
