@@ -24,6 +24,7 @@ from typing import Any
 
 import numpy as np
 from omegaconf import OmegaConf
+from policy_compare import save_figure  # bench/ is the script's directory
 
 from exorun.app.factory import build_participant, build_world
 from exorun.records.jsonl import read_jsonl
@@ -127,11 +128,9 @@ def figure(result: dict[str, Any], out: Path) -> Path:
     ax.legend(fontsize=8)
     ax.set_title("After a change in preference (dashed: each policy's level before it) — synthetic", fontsize=10)
     fig.tight_layout()
-    out.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out / "drift_recovery.png", dpi=150)
-    fig.savefig(out / "drift_recovery.svg")
+    png = save_figure(fig, out / "drift_recovery")[0]
     plt.close(fig)
-    return out / "drift_recovery.png"
+    return png
 
 
 def main() -> None:

@@ -238,16 +238,12 @@ def figures(by_fw: dict[str, list[Unit]], result: dict[str, Any], laps: int, out
     axes[0].legend(fontsize=8, ncol=2)
     fig.suptitle("Effort per lap, mean and 95 % CI over (seed, participant) — synthetic participants", fontsize=10)
     fig.tight_layout()
-    paths += _save(fig, out / "effort_per_lap")
+    paths += save_figure(fig, out / "effort_per_lap")
 
     fig, ax = plt.subplots(figsize=(7, 4.2))
     for fw in fws:
-        series = [u.regret_by_interaction for u in by_fw[fw]]
-        n = max(len(s) for s in series)
-        mean = [np.mean([s[i] for s in series if len(s) > i]) for i in range(n)]
-        count = [sum(len(s) > i for s in series) for i in range(n)]
-        keep = [i for i in range(n) if count[i] >= max(3, len(series) // 4)]
-        ax.plot([i + 1 for i in keep], [mean[i] for i in keep], color=colors[fw], label=fw)
+        xs, ys = mean_curve([u.regret_by_interaction for u in by_fw[fw]], np.mean)
+        ax.plot(xs, ys, color=colors[fw], label=fw)
     ax.set_xlabel("interaction (rated change) within the session")
     ax.set_ylabel("regret, Likert points (simulator)")
     ax.set_ylim(bottom=0)
@@ -255,7 +251,7 @@ def figures(by_fw: dict[str, list[Unit]], result: dict[str, Any], laps: int, out
     ax.legend(fontsize=8)
     ax.set_title("Regret over interactions (mean over people who got that far) — synthetic", fontsize=10)
     fig.tight_layout()
-    paths += _save(fig, out / "regret_over_interactions")
+    paths += save_figure(fig, out / "regret_over_interactions")
 
     fig, axes = plt.subplots(1, 2, figsize=(12, 4.2))
     for fw in [f for f in fws if f in ("f3", "f4", "f2_loop")]:
@@ -263,11 +259,8 @@ def figures(by_fw: dict[str, list[Unit]], result: dict[str, Any], laps: int, out
             series = [[d[k] for d in u.distance_by_task] for u in by_fw[fw]]
             for s in series[:30]:
                 ax.plot(range(1, len(s) + 1), s, color=colors[fw], alpha=0.08, lw=0.8)
-            n = max(len(s) for s in series)
-            mean = [np.median([s[i] for s in series if len(s) > i]) for i in range(n)]
-            count = [sum(len(s) > i for s in series) for i in range(n)]
-            keep = [i for i in range(n) if count[i] >= max(3, len(series) // 4)]
-            ax.plot([i + 1 for i in keep], [mean[i] for i in keep], color=colors[fw], lw=2.2, label=f"{fw} (median)")
+            xs, ys = mean_curve(series, np.median)
+            ax.plot(xs, ys, color=colors[fw], lw=2.2, label=f"{fw} (median)")
     axes[0].set_ylabel("|settled scale − hidden preference|, %")
     axes[1].set_ylabel("|settled delay − hidden preference|, s")
     for ax in axes:
@@ -280,12 +273,21 @@ def figures(by_fw: dict[str, list[Unit]], result: dict[str, Any], laps: int, out
         fontsize=10,
     )
     fig.tight_layout()
-    paths += _save(fig, out / "convergence")
+    paths += save_figure(fig, out / "convergence")
     plt.close("all")
     return paths
 
 
-def _save(fig: Any, stem: Path) -> list[Path]:
+def mean_curve(series: list[list[float]], stat: Any) -> tuple[list[int], list[float]]:
+    """`stat` at each position over the series that got that far, where at least a quarter (and 3) did."""
+    n = max(len(x) for x in series)
+    xs = [i for i in range(n) if sum(len(x) > i for x in series) >= max(3, len(series) // 4)]
+    return [i + 1 for i in xs], [float(stat([x[i] for x in series if len(x) > i])) for i in xs]
+
+
+def save_figure(fig: Any, stem: Path) -> list[Path]:
+    """A figure as 150 dpi PNG and as SVG (vector), beside each other."""
+    stem.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(stem.with_suffix(".png"), dpi=150)
     fig.savefig(stem.with_suffix(".svg"))
     return [stem.with_suffix(".png"), stem.with_suffix(".svg")]

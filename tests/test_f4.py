@@ -342,5 +342,5 @@ def test_a_vague_request_can_be_answered_by_the_best_guess_deterministically():
     a = p.propose(request, current, "L1/T0/I1")
     b = p.propose(request, current, "L2/T3/I1")
     assert a.params == b.params and a.detail["propensity"] == 1.0  # no draw: the same for any label
-    assert p.action_distribution(request, current, "x") == [(a.params, 1.0)]
+    assert p.action_distribution(request, current, "L1/T0/I1") == [(a.params, 1.0)]
     assert a.params.scale_pct > current.scale_pct  # "not this" at a very weak setting: the belief is above it

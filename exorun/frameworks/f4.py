@@ -128,7 +128,6 @@ class Belief:
 class Episode:
     key: tuple[str, int, int, int] | None = None
     last_likert: int | None = None
-    open: bool = False
 
 
 class F4Policy:
@@ -397,10 +396,9 @@ class F4Policy:
     def _first_of_episode(self, label: str) -> bool:
         """The episode's first request (`…/I1`): the same test `learn` makes with the record's
         iteration, so the belief a proposal came from is the one its record teaches, in a resumed
-        session too. A label without an iteration (a caller outside a session): where the last
-        learnt record left the episode."""
+        session too. A label without an iteration (a caller outside a session) is not a first."""
         found = ITERATION.search(label)
-        return not self._episode.open if found is None else int(found.group(1)) == 1
+        return found is not None and int(found.group(1)) == 1
 
     def action_distribution(
         self, interpretation: Interpretation, current: Params, label: str
@@ -495,7 +493,6 @@ class F4Policy:
         b._moments = None
         self._version += 1
         ep.last_likert = record.likert
-        ep.open = record.episode_end is None
 
     # -- guards ---------------------------------------------------------------------------------
     def _check_rater(self, task: str, logp: Array, record: Interaction) -> None:
@@ -564,8 +561,7 @@ class F4WithoutLearning(F4Policy):
         self._reset()
 
     def learn(self, record: Interaction) -> None:
-        ep = self._episode  # only where the episode stands, so a new one still says "not good enough"
-        ep.open = record.episode_end is None
+        return None
 
 
 def _pair(p: Params) -> tuple[float, float]:
