@@ -25,6 +25,7 @@ PKG = ROOT / "exorun"
 # below) and any layer under it, never one above.
 LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("ground", ("exorun.types", "exorun.errors", "exorun.netloc", "exorun.safety", "exorun.settings")),
+    ("protocol", ("exorun.protocol",)),
     ("components", ("exorun.perception", "exorun.interpret", "exorun.bandit", "exorun.hardware")),
     ("control and records", ("exorun.control", "exorun.records")),
     ("device, learning and tracking", ("exorun.device", "exorun.metrics", "exorun.frameworks", "exorun.tracking")),

@@ -180,7 +180,7 @@ def test_a_later_day_draws_its_own_rating_noise(make_cfg):
 @pytest.fixture
 def study_cfg():
     def _make(*overrides: str):
-        return compose("config", overrides=["protocol=pilot", "tracking=none", *overrides])
+        return compose("config", overrides=["protocol=pilot_flat", "tracking=none", *overrides])
 
     with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
         yield _make
@@ -306,7 +306,7 @@ def test_the_human_profile_has_a_day_and_accepts_a_later_one(make_cfg):
 
 
 # -- end to end: two days of a tiny cohort, killed on day 2 and resumed ------------------------------
-STUDY = ("protocol=pilot", "tracking=none", "track.laps=1", "cohort=2", "study.frameworks=[f3]", "study.days=2")
+STUDY = ("protocol=pilot_flat", "tracking=none", "track.laps=1", "cohort=2", "study.frameworks=[f3]", "study.days=2")
 VOLATILE = ("record_id", "session_id", "timestamp", "latency_s")
 
 

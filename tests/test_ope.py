@@ -271,7 +271,7 @@ def tiny_study(tmp_path_factory):
     from tests.conftest import CONF
 
     d = tmp_path_factory.mktemp("ope") / "study"
-    overrides = ["protocol=pilot", "tracking=none", "study.frameworks=[f3]", "study.participants=[p1,p2]"]
+    overrides = ["protocol=pilot_flat", "tracking=none", "study.frameworks=[f3]", "study.participants=[p1,p2]"]
     with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
         cfg = compose("config", overrides=[*overrides, "track.laps=1"])
         run_study(cfg, d, d.parent, ["track.laps=1"], Console(quiet=True), show_progress=False)

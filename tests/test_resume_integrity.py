@@ -33,7 +33,7 @@ from tests.test_integrity import doctor_cmd
 
 QUICK = ("session.calibration_s=5", "session.task_walk_s=1", "session.trial_walk_s=1", "session.imu_capture_s=1")
 MOCK = ("tracking=none", "hardware=mock", "track.laps=1", "ui.progress=false", *QUICK)
-STUDY = ("protocol=pilot", "tracking=none", "track.laps=1")
+STUDY = ("protocol=pilot_flat", "tracking=none", "track.laps=1")
 KILL_AT = 5  # records
 # python-can's BLFWriter buffers up to one container (128 KiB, ~2700 frames) before it writes:
 # a SIGKILL loses what it held. Anything beyond that missing, or duplicated, is our bug.

@@ -15,7 +15,7 @@ from .conftest import CONF
 @pytest.fixture
 def study_cfg():
     def _make(*overrides):
-        return compose("config", overrides=["protocol=pilot", "tracking=none", *overrides])
+        return compose("config", overrides=["protocol=pilot_flat", "tracking=none", *overrides])
 
     with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
         yield _make
@@ -49,7 +49,7 @@ def test_pilot_study_outputs_and_recomputed_numbers(study_cfg, tmp_path):
         cfg,
         tmp_path / "study",
         tmp_path,
-        ["protocol=pilot", "tracking=none"],
+        ["protocol=pilot_flat", "tracking=none"],
         Console(quiet=True),
         show_progress=False,
     )

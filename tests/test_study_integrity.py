@@ -26,7 +26,7 @@ from exorun.records.validate import JSONL_CHECKS, check_oracle
 
 from .conftest import CONF, exorun_cmd
 
-STUDY = ("protocol=pilot", "tracking=none", "track.laps=1")
+STUDY = ("protocol=pilot_flat", "tracking=none", "track.laps=1")
 # Fields that differ between two runs of the same seeded study: wall-clock time and the ids made from it.
 VOLATILE = ("record_id", "session_id", "timestamp", "latency_s")
 KILL_AFTER = 5  # records: session 00 (p1 · F1) finishes, session 01 (p1 · F2) is killed after its fifth
@@ -180,7 +180,7 @@ def test_bad_study_value_exits_2_naming_the_key_and_leaves_nothing(tmp_path, ove
 @pytest.fixture
 def study_cfg():
     def _make(*overrides: str):
-        return compose("config", overrides=["protocol=pilot", "tracking=none", *overrides])
+        return compose("config", overrides=["protocol=pilot_flat", "tracking=none", *overrides])
 
     with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
         yield _make
@@ -316,8 +316,8 @@ def test_overrides_of_a_study_from_before_study_json_come_from_hydra(tmp_path):
     from exorun.app.study import stored_overrides
 
     (tmp_path / ".hydra").mkdir()
-    (tmp_path / ".hydra" / "overrides.yaml").write_text("- protocol=pilot\n- tracking=none\n")
-    assert stored_overrides(tmp_path) == ["protocol=pilot", "tracking=none"]
+    (tmp_path / ".hydra" / "overrides.yaml").write_text("- protocol=pilot_flat\n- tracking=none\n")
+    assert stored_overrides(tmp_path) == ["protocol=pilot_flat", "tracking=none"]
     (tmp_path / "study.json").write_text('{"overrides": "tracking=none"}')
     with pytest.raises(CorruptFileError, match=r"study\.json"):
         stored_overrides(tmp_path)

@@ -123,7 +123,7 @@ def test_two_job_sweep_against_a_tracking_server(cli, mlflow_server):
 
 def test_study_logs_parent_and_child_runs(cli, tmp_path):
     uri = f"sqlite:///{tmp_path}/ml.db"
-    cli("protocol=pilot", "study.frameworks=[f1,f3]", "track.laps=1", f"tracking.uri={uri}", timeout=300)
+    cli("protocol=pilot_flat", "study.frameworks=[f1,f3]", "track.laps=1", f"tracking.uri={uri}", timeout=300)
     client, runs = _runs(uri)
     parents = [r for r in runs if r.data.tags.get("kind") == "study"]
     children = [r for r in runs if r.data.tags.get("mlflow.parentRunId")]

@@ -8,6 +8,7 @@ import os
 import re
 import shutil
 import sys
+import tempfile
 import traceback
 from pathlib import Path
 from typing import Any
@@ -146,6 +147,7 @@ def main() -> None:
     # Participant data (transcripts, audio, ratings) is private: files 0600, directories 0700.
     os.umask(0o077)
     try:
+        sys.argv[1:] = protocol_arguments(sys.argv[1:], Path.cwd())
         check_output_overrides(sys.argv[1:], Path.cwd())
     except ExorunError as exc:
         err_console.print(f"[bold red]exorun: {type(exc).__name__}:[/] {exc}")
@@ -158,6 +160,49 @@ def main() -> None:
         if exc.code == 1 and not _job_started:
             sys.exit(2)
         raise
+
+
+def protocol_arguments(argv: list[str], cwd: Path) -> list[str]:
+    """`--dry-run` as `study.dry_run=true`, and `protocol=<file.yaml>` (a protocol outside
+    protocols/) as a config group Hydra can find: the file's folder joins the search path."""
+    global _protocol_file
+    out = [a for a in argv if a != "--dry-run"]
+    args = _overrides(out)
+    value = args.get("protocol", "")
+    if "--dry-run" in argv:
+        if value in ("", *NO_VALUE):
+            raise ConfigError(
+                "--dry-run prints a study's schedule without running it: add protocol=<name> (protocol=pilot)."
+            )
+        out.append("++study.dry_run=true")
+    if value.endswith((".yaml", ".yml")) or "/" in value:
+        path = _under(cwd, value)
+        if not path.is_file():
+            raise ConfigError(
+                f"`protocol={value}`: {path} is not a file. Name a protocol in protocols/ (protocol=pilot) or "
+                "the path of a protocol YAML file (protocol=studies/my_study.yaml)."
+            )
+        root = Path(tempfile.mkdtemp(prefix="exorun-protocol-"))
+        (root / "protocol").mkdir()
+        name = f"_file_{re.sub(r'[^A-Za-z0-9_]', '_', path.stem)}"
+        (root / "protocol" / f"{name}.yaml").symlink_to(path.resolve())
+        out = [a for a in out if _overrides([a]).get("protocol") is None]
+        out += [f"protocol={name}", f"hydra.searchpath=[file://{root}]"]
+        _protocol_file = str(path)
+    return out
+
+
+_protocol_file: str | None = None  # a protocol given as a file path: its messages name the file
+
+
+def protocol_source() -> str | None:
+    """The protocol file a study was composed from (for its error messages)."""
+    if _protocol_file:
+        return _protocol_file
+    choice = HydraConfig.get().runtime.choices.get("protocol")
+    if not choice:
+        return None
+    return str(SOURCE_CONF / "protocol" / f"{choice}.yaml") if not conf_is_packaged() else f"protocols/{choice}.yaml"
 
 
 NO_VALUE = ("", "null", "None", "''", '""', "~")
@@ -490,7 +535,17 @@ hydra_main = hydra.main(version_base="1.3", config_path=config_path(), config_na
 def _run_study(cfg: DictConfig, run_dir: Path, launch_dir: Path, overrides: list[str], multirun: bool) -> dict:
     from exorun.app.study import FIGURES, run_study, study_table
 
-    summary = run_study(cfg, run_dir, launch_dir, overrides, console, show_progress=not multirun)
+    resume = bool(cfg.get("resume"))
+    source = None if resume else protocol_source()
+    summary = run_study(cfg, run_dir, launch_dir, overrides, console, show_progress=not multirun, source=source)
+    if summary.get("dry_run"):
+        discard_fresh_dir(run_dir, launch_dir)  # Hydra made it; a dry run writes nothing
+        return summary
+    if summary.get("paused"):
+        console.print(
+            f"session done. Next: {summary['next']}. When they are here: exorun resume={run_dir}", soft_wrap=True
+        )
+        return summary
     console.print(study_table(summary))
     console.print(f"report: {run_dir / 'report.md'}", soft_wrap=True)
     console.print(f"figures: {', '.join(str(run_dir / 'figures' / f) for f in FIGURES)}", soft_wrap=True)

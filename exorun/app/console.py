@@ -4,7 +4,8 @@ It shows the lap, task, parameters, the last transcript, the interpretation, the
 and the device state; keys start an episode when the participant asks, capture speech or
 take typed feedback, skip a task, pause and resume, and abort safely (the device fades to
 zero torque; the session stays resumable). Likert ratings are validated; after the
-session the NASA-TLX questionnaire is captured into the records.
+session the NASA-TLX questionnaire is captured into the records, and `ask_questionnaire` asks any
+questionnaire a protocol declares after a block (exorun.protocol.questionnaires).
 """
 
 from __future__ import annotations
@@ -23,18 +24,15 @@ from rich.table import Table
 
 from exorun.errors import ExorunError
 from exorun.perception.asr import Utterance
+from exorun.protocol.questionnaires import NASA_TLX as NASA_TLX_QUESTIONNAIRE
+from exorun.protocol.questionnaires import Answer, Item, Questionnaire
 from exorun.records.interaction import Interaction
 from exorun.session.ports import BaseParticipant
 from exorun.types import Params
 
-NASA_TLX = (
-    ("mental_demand", "How mentally demanding was the task?"),
-    ("physical_demand", "How physically demanding was the task?"),
-    ("temporal_demand", "How hurried or rushed was the pace of the task?"),
-    ("performance", "How successful were you in accomplishing what you were asked to do? (0 = perfect, 100 = failure)"),
-    ("effort", "How hard did you have to work to accomplish your level of performance?"),
-    ("frustration", "How insecure, discouraged, irritated, stressed and annoyed were you?"),
-)
+# The questions live with the other questionnaires (exorun.protocol.questionnaires); these
+# (key, question) pairs are the NASA-TLX as the records' check knows it (TLX_SCALES).
+NASA_TLX = tuple((item.id, item.text) for item in NASA_TLX_QUESTIONNAIRE.items)
 _WORDS = {"one": 1, "two": 2, "three": 3, "four": 4, "five": 5, "six": 6, "seven": 7}
 
 
@@ -55,10 +53,44 @@ def parse_likert(text: str) -> int:
 
 
 def parse_tlx(text: str) -> int:
-    t = text.strip()
-    if re.fullmatch(r"\d{1,3}", t) and 0 <= int(t) <= 100 and int(t) % 5 == 0:
-        return int(t)
-    raise ValueError(f"{t!r}: type 0–100 in steps of 5")
+    """A NASA-TLX answer (0–100 in steps of 5), or ValueError saying what is accepted."""
+    return int(NASA_TLX_QUESTIONNAIRE.items[0].parse(text))
+
+
+def _prompt(item: Item) -> str:
+    if item.numeric:
+        ends = f"{item.low} = {item.anchors[0]} … {item.high} = {item.anchors[1]}" if item.anchors else ""
+        hint = ends or f"{item.low}–{item.high}"
+    elif item.kind == "choice":
+        hint = "a number or the choice"
+    else:
+        hint = ""
+    if not item.required:
+        hint = f"{hint}, optional" if hint else "optional"
+    return f"{item.text} ({hint}) > " if hint else f"{item.text} > "
+
+
+def ask_questionnaire(
+    ask: Callable[[str], str], console: Console, q: Questionnaire, intro: str = ""
+) -> dict[str, Answer]:
+    """Ask every item of `q` through `ask` (one typed line each), re-asking an invalid answer with
+    the reason in red; returns the checked answers. An abort is `ask`'s to raise."""
+    console.rule(escape(q.title))
+    for line in (intro, q.instructions):
+        if line:
+            console.print(escape(line))
+    answers: dict[str, Answer] = {}
+    for item in q.items:
+        if item.kind == "choice":
+            console.print("  ".join(f"[bold]{n}[/] {escape(c)}" for n, c in enumerate(item.choices or (), 1)))
+        while True:
+            try:
+                answers[item.id] = item.parse(ask(_prompt(item)))
+                break
+            except ValueError as exc:
+                console.print(f"[red]{escape(str(exc))}[/]")
+    q.check(answers)
+    return answers
 
 
 class HumanParticipant(BaseParticipant):
@@ -192,21 +224,15 @@ class HumanParticipant(BaseParticipant):
     def finish(self, session_id: str) -> dict[str, Any] | None:
         if not self.questionnaire:
             return None
-        self.console.rule("NASA-TLX (raw): 0 = very low … 100 = very high, steps of 5")
         answers: dict[str, Any] = {
             "instrument": "NASA-TLX (raw)",
             "session_id": session_id,
             "participant": self.id,
             "timestamp": datetime.now(UTC).isoformat(timespec="seconds"),
         }
-        for key, question in NASA_TLX:
-            while True:
-                try:
-                    answers[key] = parse_tlx(self.ask(f"{question} > "))
-                    break
-                except ValueError as exc:
-                    self.console.print(f"[red]{exc}[/]")
-        answers["raw_tlx"] = sum(answers[k] for k, _ in NASA_TLX) / len(NASA_TLX)
+        tlx = ask_questionnaire(self.ask, self.console, NASA_TLX_QUESTIONNAIRE)
+        answers.update(tlx)
+        answers["raw_tlx"] = NASA_TLX_QUESTIONNAIRE.score_of(tlx)
         return answers
 
     # -- helpers --------------------------------------------------------------------------

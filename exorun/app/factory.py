@@ -28,7 +28,7 @@ from exorun.sim.participant import SimulatedParticipant
 from exorun.sim.rating import PerceptionSettings
 from exorun.sim.speech import Grammar
 from exorun.sim.world import Body, SimWorld
-from exorun.tracking.mlflow_tracker import SQLITE_PREFIX, MlflowTracker, NullTracker
+from exorun.tracking.mlflow_tracker import SQLITE_PREFIX, MlflowTracker, NullTracker, ParentRun
 from exorun.tracking.sync import BackgroundTracker
 from exorun.types import Params
 
@@ -168,7 +168,7 @@ def build_tracker(cfg: DictConfig, run_dir: Path, launch_dir: Path, parent: Any 
         run_dir,
         tags,
         run_name=run_dir.name,
-        parent=parent if isinstance(parent, MlflowTracker) else None,
+        parent=parent if isinstance(parent, (MlflowTracker, ParentRun)) else None,
         launch_dir=None if live else launch_dir,
     )
 

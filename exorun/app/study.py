@@ -42,17 +42,38 @@ from rich.table import Table
 
 from exorun.app.config import _bool, _choice, _get, _int, _num, user_day, validate
 from exorun.app.factory import build_components, build_participant, build_tracker, build_world, session_spec
+from exorun.app.protocol_study import (
+    ANSWERS_FILE,
+    FIGURE_NAMES,
+    SCHEDULE_FILE,
+    STEPS_FILE,
+    ask_questionnaires,
+    check_laps,
+    fill_defaults,
+    finished_steps,
+    is_protocol,
+    load_protocol,
+    print_dry_run,
+    schedule_of,
+    schedule_record,
+    step_line,
+    take_break,
+)
 from exorun.app.ui import progress_bar
 from exorun.errors import ConfigError, CorruptFileError, RecordError
 from exorun.metrics.intent import intent_agreement
 from exorun.metrics.labels import short
+from exorun.protocol.parse import condition_label
+from exorun.protocol.schedule import Step
+from exorun.protocol.spec import Protocol
 from exorun.records.interaction import Interaction
 from exorun.records.jsonl import JsonlWriter, corrupt_file_error, inspect_json, read_json, read_jsonl
 from exorun.records.lock import DirLock
 from exorun.records.validate import check_oracle, check_study, read_interactions
 from exorun.reports.figures import fig_comparison, fig_outcomes, fig_satisfaction, fig_settled
+from exorun.reports.protocol_summary import condition_differences, lap_map, protocol_section, questionnaire_summary
 from exorun.reports.report import render_report
-from exorun.reports.study_summary import episode_rows, summarize
+from exorun.reports.study_summary import EpisodeRow, episode_rows, summarize
 from exorun.reports.table import fmt
 from exorun.safety import DELAY_MAX_S, SCALE_MAX_PCT
 from exorun.session.faults import injected_faults
@@ -67,6 +88,7 @@ FIGURES = (
     "fig5_3_settled_parameters.png",
     "framework_comparison.png",
 )
+
 # What run_study writes first: the overrides it was given, so a resume composes the sessions
 # it has not run yet exactly as the original command line would have.
 STUDY_FILE = "study.json"
@@ -95,6 +117,22 @@ class PlannedSession:
     seed: int
     day: int = 1  # which of the study's days (`user.day`)
     days: int = 1  # `study.days`: above 1, the session directory names its day
+    # A protocol's run block (exorun.protocol.schedule.Step); the flat form leaves these unset.
+    step: int | None = None  # its position in the schedule
+    dirname: str | None = None
+    label: str | None = None  # the condition the analysis compares it as (else: the framework)
+    overrides: tuple[str, ...] = ()  # the block's and the participant's overrides
+    lap_offset: int | None = None  # study lap = lap_offset + the session's lap
+    calibrate: bool = False
+
+    @property
+    def condition(self) -> str:
+        return self.label or self.framework
+
+    @property
+    def dated(self) -> bool:
+        """Its config carries the study's day (`user.day`), checked on resume."""
+        return self.days > 1 or self.step is not None
 
 
 def study_days(study: DictConfig) -> int:
@@ -146,17 +184,20 @@ def validate_study(cfg: DictConfig) -> None:
             f"`study.name` = {name!r} is not allowed: it names the run directory and the MLflow parent run, "
             "so use 1–64 letters, digits, `_`, `-` or `.`."
         )
-    _group_names(cfg, "study.participants", "user")
-    _group_names(cfg, "study.frameworks", "framework")
+    if is_protocol(cfg.study):  # the protocol language: exorun.protocol.parse checks the rest
+        fill_defaults(cfg)
+    else:
+        _group_names(cfg, "study.participants", "user")
+        _group_names(cfg, "study.frameworks", "framework")
+        _choice(cfg, "study.order", ORDERS)
+        _bool(cfg, "study.paired_seeds")
+        days = cfg.study.get("days", 1)  # a study from before the key ran one day
+        if not _whole(days, 1, MAX_DAYS):
+            raise ConfigError(
+                f"`study.days` = {days!r} is not allowed: pass a whole number of days from 1 to {MAX_DAYS} "
+                "(study.days=3); each participant runs every framework once a day."
+            )
     _group_names(cfg, "study.population.profiles", "user")
-    _choice(cfg, "study.order", ORDERS)
-    _bool(cfg, "study.paired_seeds")
-    days = cfg.study.get("days", 1)  # a study from before the key ran one day
-    if not _whole(days, 1, MAX_DAYS):
-        raise ConfigError(
-            f"`study.days` = {days!r} is not allowed: pass a whole number of days from 1 to {MAX_DAYS} "
-            "(study.days=3); each participant runs every framework once a day."
-        )
     resamples = _get(cfg, "study.bootstrap_resamples")
     if not _whole(resamples, MIN_RESAMPLES, MAX_RESAMPLES):
         raise ConfigError(
@@ -199,7 +240,8 @@ def _group_options(group: str) -> list[str]:
 def session_config(
     base_overrides: Sequence[str], planned: PlannedSession, study_cfg: DictConfig, study_dir: Path
 ) -> DictConfig:
-    overrides = [*base_overrides, f"user={planned.profile}", f"framework={planned.framework}"]
+    chosen = [f"user={planned.profile}"] + ([f"framework={planned.framework}"] if planned.framework else [])
+    overrides = [*planned.overrides, *base_overrides, *chosen]
     try:
         cfg = compose("config", overrides=overrides)
     except HydraException as exc:  # MissingConfigException is also an OSError: not a disk problem here
@@ -215,9 +257,15 @@ def session_config(
         cfg.resume = None
         cfg.store.dir = str(study_dir / "participants")
         cfg.ui.progress = False
-        if planned.days > 1:  # the study's day; a one-day study keeps the profile's (or the command line's)
+        if planned.dated:  # the study's day; a flat one-day study keeps the profile's (or the command line's)
             cfg.user.day = planned.day
-        if planned.participant != planned.profile:
+        if planned.calibrate:  # the protocol's calibration block: calibrate at this run's start
+            cfg.session.recalibrate = True
+        if planned.step is not None and cfg.participant.get("questionnaire"):
+            cfg.participant.questionnaire = False  # the protocol's blocks ask the questionnaires
+        if planned.profile == "human":  # an enrolled person: the profile holds only the id
+            cfg.user.id = planned.participant
+        elif planned.participant != planned.profile:
             user = OmegaConf.to_container(cfg.user, resolve=True)
             population = OmegaConf.to_container(study_cfg.study.population, resolve=True)
             cfg.user = draw_user(user, planned.participant_index, int(study_cfg.seed), population)  # type: ignore[arg-type]
@@ -232,13 +280,18 @@ def run_study(
     task_overrides: Sequence[str],
     console: Console,
     show_progress: bool = True,
+    source: str | None = None,
 ) -> dict[str, Any]:
     """Run (or, with `cfg.resume` set, continue) the study in `study_dir`; its summary.
 
     A resume ignores `task_overrides`: the sessions are composed from the overrides the study
-    was started with (study.json), so it cannot turn into another study half-way."""
+    was started with (study.json), so it cannot turn into another study half-way. `source` names
+    the protocol file in messages. With `study.dry_run` the schedule is printed and nothing is
+    run or written (the summary then says `dry_run`). A study of real participants stops after
+    each of their sessions (`paused` in the summary): resume it when the next one comes."""
     validate_study(cfg)
     resuming = bool(cfg.get("resume"))
+    dry_run = bool(cfg.study.get("dry_run")) and not resuming
     if resuming:
         finished = _finished_summary(study_dir)
         if finished is not None:  # nothing left to do: change nothing, report it again
@@ -248,14 +301,21 @@ def run_study(
     else:
         if (study_dir / STUDY_FILE).exists():
             raise ConfigError(f"{study_dir} already holds a study: continue it with `exorun resume={study_dir}`.")
-        overrides = [o for o in task_overrides if _key(o) != "resume"]
+        overrides = [o for o in task_overrides if _key(o) not in ("resume", "study.dry_run")]
     study = cfg.study
-    cohort = None if cfg.cohort is None else int(cfg.cohort)
-    laps = int(cfg.track.laps)
+    protocol = None
+    if is_protocol(study):
+        protocol = load_protocol(cfg, source or str(study_dir / "config.yaml"), _group_options)
     base = [o for o in overrides if _key(o) not in ("user", "framework", "seed")]
-    plan = plan_sessions(study, int(cfg.seed), cohort)
+    steps, plan = _plan(cfg, protocol)
     # Compose and validate every session before any runs: a bad value fails the whole study up front.
     configs = [session_config(base, p, cfg, study_dir) for p in plan]
+    if steps is not None:
+        steps, plan = _with_composed(steps, plan, configs)
+    if dry_run:
+        assert protocol is not None and steps is not None
+        print_dry_run(console, protocol, steps)
+        return {"dry_run": True, "study": {"name": str(study.name), "steps": len(steps), "sessions": len(plan)}}
     if resuming:  # a session that started runs on from the config it started with
         _check_no_strays(study_dir, plan)
         configs = [
@@ -268,49 +328,195 @@ def run_study(
         # A resume runs under config.yaml: its hash lets the resume refuse one edited since (check_study_config).
         digest = _sha256(study_dir / "config.yaml")
         meta = {"overrides": overrides, "sessions": len(plan), "created": _now(), "config_sha256": digest}
+        if steps is not None:
+            _write_atomic(study_dir / SCHEDULE_FILE, json.dumps(schedule_record(steps), indent=1))
         _write_atomic(study_dir / STUDY_FILE, meta)
+    entries: list[tuple[Step | None, PlannedSession | None, DictConfig | None]]
+    if steps is None:
+        entries = [(None, p, c) for p, c in zip(plan, configs, strict=True)]
+    else:
+        by_step = {p.step: (p, c) for p, c in zip(plan, configs, strict=True)}
+        entries = [(s, *by_step.get(s.index, (None, None))) for s in steps]
     scored = {o["record_id"] for o in read_jsonl(study_dir / "oracle.jsonl", check=check_oracle)}
+    done_steps = finished_steps(study_dir) if protocol is not None else set()
     parent = _parent_tracker(cfg, study_dir, launch_dir)
     parent.start(f"study-{study.name}", resumed=resuming)
     oracle = JsonlWriter(study_dir / "oracle.jsonl")
+    step_log = JsonlWriter(study_dir / STEPS_FILE) if protocol is not None else None
+    if protocol is not None and protocol.jobs > 1:
+        _prerun(study_dir, launch_dir, protocol, plan, configs, parent, console)
     records: list[Interaction] = []
+    runs: dict[int, list[Interaction]] = {}  # schedule index → the run's records (questionnaires read them)
+    paused: str | None = None
+    ran = False
     progress = progress_bar(console, show_progress)
     try:
         with progress:
-            bar = progress.add_task("study", total=len(plan))
-            for planned, scfg in zip(plan, configs, strict=True):
-                progress.update(bar, description=f"{planned.participant} · {planned.framework}")
-                run_dir = _session_dir(study_dir, planned)
-                done = (run_dir / "summary.json").exists()
-                if done:  # finished before a kill: its records are final, it is not run again
-                    session_records = read_interactions(run_dir / "interactions.jsonl")
-                else:
-                    # The session directory's own lock, the one `exorun resume=<session dir>` takes first:
-                    # such a resume meanwhile is refused before it builds a device (and opens the CAN log).
-                    with DirLock(run_dir, "run directory"):
-                        if not _started(run_dir):
-                            OmegaConf.save(scfg, run_dir / "config.yaml", resolve=True)
-                        parts = build_components(scfg, run_dir, launch_dir, parent_tracker=parent)
-                        faults = injected_faults(scfg.debug.sigkill_after_records)
-                        session = Session(session_spec(scfg), parts, run_dir, record_listeners=faults)
-                        session_records = session.run().records
-                records += _on_study_laps(session_records, planned, laps)
-                # A kill between a session's end and its oracle lines leaves some unscored: score those once.
-                _write_oracle(oracle, scfg, [r for r in session_records if r.record_id not in scored])
+            bar = progress.add_task("study", total=len(entries))
+            for k, (step, planned, scfg) in enumerate(entries):
+                if protocol is not None and protocol.human and ran and step is not None:
+                    before = entries[k - 1][0]
+                    if before is not None and (before.participant, before.session) != (step.participant, step.session):
+                        paused = f"{step.participant} · session {step.session} (day {step.day})"
+                        break
+                if planned is not None and scfg is not None:
+                    progress.update(bar, description=f"{planned.participant} · {planned.condition}")
+                    session_records, done = _run_planned(study_dir, launch_dir, planned, scfg, parent)
+                    ran = ran or not done
+                    runs[planned.step if planned.step is not None else planned.index] = session_records
+                    records += _on_study_laps(session_records, planned, int(cfg.track.laps))
+                    # A kill between a session's end and its oracle lines leaves some unscored: score those once.
+                    _write_oracle(oracle, scfg, [r for r in session_records if r.record_id not in scored])
+                    what = f"session {planned.index + 1}/{len(plan)}: {planned.participant} · {planned.condition}"
+                elif step is not None and step_log is not None and protocol is not None:
+                    progress.update(bar, description=f"{step.participant} · {step.kind}")
+                    done = step.index in done_steps
+                    if not done:
+                        oracle.close()  # flushed: the simulated respondent reads this block's regret
+                        _other_step(study_dir, step, protocol, runs, configs_by_step(plan, configs), console, step_log)
+                        oracle = JsonlWriter(study_dir / "oracle.jsonl")
+                        ran = True
+                    what = f"step {step.index + 1}/{len(entries)}: {step.participant} · {step.kind}"
                 progress.advance(bar)
                 if not show_progress:
-                    what = "already done" if done else "done"
-                    console.log(
-                        f"session {planned.index + 1}/{len(plan)}: {planned.participant} · {planned.framework} {what}"
-                    )
+                    console.log(f"{what} {'already done' if done else 'done'}")
     except BaseException:
         parent.finish("FAILED")
         raise
     finally:
         oracle.close()
-    summary = write_study_outputs(study_dir, cfg, records, plan, configs)
+        if step_log is not None:
+            step_log.close()
+    if paused is not None:
+        parent.finish("FINISHED")
+        return {"paused": True, "next": paused, "study": {"name": str(study.name), "steps": len(entries)}}
+    summary = write_study_outputs(study_dir, cfg, records, plan, configs, protocol, steps)
     parent.finish("FINISHED", summary=summary)
     return summary
+
+
+def _plan(cfg: DictConfig, protocol: Protocol | None) -> tuple[list[Step] | None, list[PlannedSession]]:
+    """(the protocol's schedule or None for the flat form, the session runs in order)."""
+    cohort = None if cfg.cohort is None else int(cfg.cohort)
+    if protocol is None:
+        return None, plan_sessions(cfg.study, int(cfg.seed), cohort)
+    steps = schedule_of(cfg, protocol)
+    plan = [
+        PlannedSession(
+            k,
+            s.participant,
+            s.profile,
+            s.participant_index,
+            s.framework or "",
+            int(s.seed or 0),
+            s.day,
+            step=s.index,
+            dirname=s.name,
+            label=s.label,
+            overrides=(*(("participant=human",) if protocol.human else ()), *s.overrides),
+            lap_offset=s.lap_offset,
+            calibrate=s.calibrate,
+        )
+        for k, s in enumerate(x for x in steps if x.kind == "run")
+    ]
+    return steps, plan
+
+
+def _with_composed(
+    steps: list[Step], plan: list[PlannedSession], configs: Sequence[DictConfig]
+) -> tuple[list[Step], list[PlannedSession]]:
+    """The schedule with what composing decided: each run's laps (a block without `laps`, or the
+    command line's `track.laps=`) and framework (a block that names none runs the composed one)."""
+    by_step = {p.step: c for p, c in zip(plan, configs, strict=True)}
+    steps = check_laps(steps, {i: int(c.track.laps) for i, c in by_step.items() if i is not None})
+    frameworks = {i: str(c.framework.name) for i, c in by_step.items()}
+    steps = [dataclasses.replace(s, framework=frameworks[s.index]) if s.kind == "run" else s for s in steps]
+    offsets = {s.index: s.lap_offset for s in steps if s.kind == "run"}
+    plan = [dataclasses.replace(p, lap_offset=offsets[p.step], framework=frameworks[p.step]) for p in plan]
+    return steps, plan
+
+
+def _prerun(
+    study_dir: Path,
+    launch_dir: Path,
+    protocol: Protocol,
+    plan: Sequence[PlannedSession],
+    configs: Sequence[DictConfig],
+    parent: Any,
+    console: Console,
+) -> None:
+    """`study.jobs` > 1: every unfinished session run first, participants in parallel
+    (exorun.app.launch); the schedule's walk then finds them finished."""
+    from exorun.app.launch import run_in_parallel
+
+    groups: dict[str, list[tuple[PlannedSession, dict[str, Any]]]] = {}
+    for p, c in zip(plan, configs, strict=True):
+        if not (_session_dir(study_dir, p) / "summary.json").exists():
+            groups.setdefault(p.participant, []).append((p, OmegaConf.to_container(c, resolve=True)))  # type: ignore[arg-type]
+    parent_id = None
+    if getattr(parent, "started", None) is not None:
+        parent.started.wait(120)
+        parent_id = parent.run_id
+    jobs = min(protocol.jobs, max(1, len(groups)))
+    groups_ = list(groups.values())
+    run_in_parallel(
+        study_dir, launch_dir, groups_, _run_planned, parent_id, protocol.launcher, jobs, console, protocol.submitit
+    )
+
+
+def configs_by_step(plan: Sequence[PlannedSession], configs: Sequence[DictConfig]) -> dict[int, DictConfig]:
+    return {p.step: c for p, c in zip(plan, configs, strict=True) if p.step is not None}
+
+
+def _run_planned(
+    study_dir: Path, launch_dir: Path, planned: PlannedSession, scfg: DictConfig, parent: Any
+) -> tuple[list[Interaction], bool]:
+    """(the session's records, whether it had finished before): a finished one is read back,
+    an unfinished one runs (or resumes) in its own run directory."""
+    run_dir = _session_dir(study_dir, planned)
+    if (run_dir / "summary.json").exists():  # finished before a kill: its records are final, it is not run again
+        return read_interactions(run_dir / "interactions.jsonl"), True
+    # The session directory's own lock, the one `exorun resume=<session dir>` takes first:
+    # such a resume meanwhile is refused before it builds a device (and opens the CAN log).
+    with DirLock(run_dir, "run directory"):
+        if not _started(run_dir):
+            OmegaConf.save(scfg, run_dir / "config.yaml", resolve=True)
+        parts = build_components(scfg, run_dir, launch_dir, parent_tracker=parent)
+        faults = injected_faults(scfg.debug.sigkill_after_records)
+        session = Session(session_spec(scfg), parts, run_dir, record_listeners=faults)
+        return session.run().records, False
+
+
+def _other_step(
+    study_dir: Path,
+    step: Step,
+    protocol: Protocol,
+    runs: dict[int, list[Interaction]],
+    configs: dict[int, DictConfig],
+    console: Console,
+    step_log: JsonlWriter,
+) -> None:
+    """A break or a questionnaire step, then its line in steps.jsonl (a resume skips it)."""
+    if step.kind == "break":
+        step_log.append(step_line(step, take_break(step, protocol.human, console)))
+        return
+    about = [r for i in step.about for r in runs.get(i, [])]
+    regret = {o["record_id"]: o["regret"] for o in read_jsonl(study_dir / "oracle.jsonl", check=check_oracle)}
+    seed = int(configs[step.about[0]].seed) if step.about and step.about[0] in configs else 0
+
+    def answer(q: Any) -> tuple[dict[str, Any], str]:
+        if protocol.human:
+            from exorun.app.console import ask_questionnaire
+
+            intro = f"{step.participant} · session {step.session} · after {step.label or 'the session'}"
+            return ask_questionnaire(input, console, q, intro), "operator"
+        from exorun.sim.questionnaire import experience_of, simulated_answers
+
+        experience = experience_of(about, {r.record_id: regret[r.record_id] for r in about if r.record_id in regret})
+        return simulated_answers(q, experience, seed, (step.participant, step.index, q.name)), "simulated"
+
+    ask_questionnaires(study_dir, step, protocol, about, answer)
+    step_log.append(step_line(step, {"questionnaires": list(step.questionnaires)}))
 
 
 def write_study_outputs(
@@ -319,15 +525,23 @@ def write_study_outputs(
     records: list[Interaction],
     plan: Sequence[PlannedSession],
     configs: Sequence[DictConfig],
+    protocol: Protocol | None = None,
+    steps: Sequence[Step] | None = None,
 ) -> dict[str, Any]:
     """summary.json, report.md, figures — recomputable from the sessions' files alone.
-    summary.json comes last: a study that has one is finished (a resume then changes nothing)."""
+    summary.json comes last: a study that has one is finished (a resume then changes nothing).
+    A protocol's summary compares its conditions (labels) where the flat form compares frameworks."""
     regret = {r["record_id"]: r["regret"] for r in read_jsonl(study_dir / "oracle.jsonl", check=check_oracle)}
     rows = episode_rows(records, regret)
-    frameworks = list(dict.fromkeys(cfg.study.frameworks))
-    days = study_days(cfg.study)
-    laps = int(cfg.track.laps) * days  # laps numbered across days (`_on_study_laps`)
-    if days > 1:
+    if protocol is not None:
+        frameworks = _labels(protocol, plan)
+        days = 1
+        laps = max(int(p.lap_offset or 0) + int(c.track.laps) for p, c in zip(plan, configs, strict=True))
+    else:
+        frameworks = list(dict.fromkeys(cfg.study.frameworks))
+        days = study_days(cfg.study)
+        laps = int(cfg.track.laps) * days  # laps numbered across days (`_on_study_laps`)
+    if days > 1 or protocol is not None:
         # episode_rows orders by session id, and one participant's days of a framework may share the
         # id's second (its random tail then decides): in study-lap order instead, so a resumed study
         # sums its CIs in the uninterrupted one's order and the settled parameters are the last day's.
@@ -345,29 +559,105 @@ def write_study_outputs(
     if days > 1:  # a one-day study's summary stays as it was before days existed
         summary["study"]["days"] = days
         summary["study"]["laps_per_day"] = int(cfg.track.laps)
+    chosen = FIGURES
+    if protocol is not None:
+        assert steps is not None
+        summary["study"]["order"] = [f"{p.participant}:{p.condition}:s{_session_of(steps, p)}" for p in plan]
+        summary["protocol"] = _protocol_summary(study_dir, cfg, protocol, steps, rows, frameworks, laps)
+        if protocol.analysis.figures:
+            chosen = tuple(f for f, n in zip(FIGURES, FIGURE_NAMES, strict=True) if n in protocol.analysis.figures)
     text = json.dumps(summary, indent=2)
     figures = study_dir / "figures"
     figures.mkdir(exist_ok=True)
-    fig_satisfaction(summary, frameworks, laps, figures / FIGURES[0])
-    fig_outcomes(summary, frameworks, laps, figures / FIGURES[1])
-    settled_fw = "f3" if "f3" in frameworks else frameworks[-1]
-    fig_settled(rows, settled_fw, _optimum(plan, configs, settled_fw), figures / FIGURES[2])
-    fig_comparison(summary, frameworks, figures / FIGURES[3])
+    if FIGURES[0] in chosen:
+        fig_satisfaction(summary, frameworks, laps, figures / FIGURES[0])
+    if FIGURES[1] in chosen:
+        fig_outcomes(summary, frameworks, laps, figures / FIGURES[1])
+    if FIGURES[2] in chosen:
+        settled_fw = "f3" if "f3" in frameworks else frameworks[-1]
+        fig_settled(rows, settled_fw, _optimum(plan, configs, settled_fw), figures / FIGURES[2])
+    if FIGURES[3] in chosen:
+        fig_comparison(summary, frameworks, figures / FIGURES[3])
     meta = {
         "name": cfg.study.name,
         "track": cfg.track.name,
         "seed": cfg.seed,
         "sessions": len(plan),
-        "order": cfg.study.order,
+        "order": cfg.study.order if protocol is None else _order_text(protocol),
         "resamples": cfg.study.bootstrap_resamples,
         "model": str(cfg.model.kind),
     }
     if days > 1:
         meta.update(days=days, laps_per_day=int(cfg.track.laps))
-    report = render_report(summary, meta, [f"figures/{f}" for f in FIGURES])
+    if protocol is not None:
+        meta.update(participants=len(summary["participants"]), steps=len(steps or ()))
+    report = render_report(summary, meta, [f"figures/{f}" for f in chosen])
+    if protocol is not None:
+        report += protocol_section(summary)
     (study_dir / "report.md").write_text(report)
     _write_atomic(study_dir / "summary.json", text)
     return summary
+
+
+def _labels(protocol: Protocol, plan: Sequence[PlannedSession]) -> list[str]:
+    """The compared conditions in declared order (the first is the reference of the differences)."""
+    compare = protocol.analysis.compare
+    if compare and protocol.factors:
+        return list(dict.fromkeys(condition_label(c, compare) for c in protocol.conditions))
+    return list(dict.fromkeys(p.condition for p in plan))
+
+
+def _session_of(steps: Sequence[Step], planned: PlannedSession) -> int:
+    return next(s.session for s in steps if s.index == planned.step)
+
+
+def _order_text(protocol: Protocol) -> str:
+    return (
+        ", ".join(f"{f}: {o.rule}" + (" (doubled)" if o.double else "") for f, o in protocol.order.items())
+        or "declared"
+    )
+
+
+def _protocol_summary(
+    study_dir: Path,
+    cfg: DictConfig,
+    protocol: Protocol,
+    steps: Sequence[Step],
+    rows: list[EpisodeRow],
+    labels: list[str],
+    laps: int,
+) -> dict[str, Any]:
+    resamples, seed = int(cfg.study.bootstrap_resamples), int(cfg.seed)
+    runs = [r for r in schedule_record(steps) if r["kind"] == "run"]
+    reference, others = labels[0], labels[1:]
+    controls = protocol.analysis.controls
+    comparisons = condition_differences(
+        rows,
+        reference,
+        [o for o in others if o not in controls.values()],
+        laps,
+        protocol.analysis.metrics,
+        resamples,
+        seed,
+    )
+    for cond, control in controls.items():
+        comparisons.update(
+            condition_differences(rows, control, [cond], laps, protocol.analysis.metrics, resamples, seed)
+        )
+    answers = read_jsonl(study_dir / ANSWERS_FILE)
+    return {
+        "compare": list(protocol.analysis.compare),
+        "by": list(protocol.analysis.by),
+        "conditions": labels,
+        "reference": reference,
+        "controls": dict(controls),
+        "lap_map": lap_map(runs),
+        "comparisons": comparisons,
+        "questionnaires": questionnaire_summary(answers, resamples, seed),
+        "synthetic_answers": any(a.get("synthetic") for a in answers),
+        "schedule": SCHEDULE_FILE,
+        "sessions_per_participant": len(protocol.sessions),
+    }
 
 
 def study_table(summary: dict[str, Any]) -> Table:
@@ -395,9 +685,11 @@ def study_table(summary: dict[str, Any]) -> Table:
 def _on_study_laps(records: list[Interaction], planned: PlannedSession, laps: int) -> list[Interaction]:
     """The records as the study's summary numbers them: day k's lap l is lap (k − 1) · laps + l
     (in memory only; interactions.jsonl keeps each session's own laps). Day 1's are unchanged."""
-    if planned.day == 1:
+    offset = planned.lap_offset if planned.lap_offset is not None else (planned.day - 1) * laps
+    if planned.label is not None:  # a protocol's run: its records count for the condition it ran
+        return [dataclasses.replace(r, lap=r.lap + offset, framework=planned.label) for r in records]
+    if offset == 0:
         return records
-    offset = (planned.day - 1) * laps
     return [dataclasses.replace(r, lap=r.lap + offset) for r in records]
 
 
@@ -431,7 +723,7 @@ def _intent_agreement(study_dir: Path, plan: Sequence[PlannedSession], framework
         for r in read_interactions(run_dir / "interactions.jsonl"):
             intended = meant.get(f"L{r.lap}/T{r.task_index}/I{r.iteration}")
             if intended is not None:
-                pairs[planned.framework].append((intended, r.interpretation.to_dict()))
+                pairs[planned.condition].append((intended, r.interpretation.to_dict()))
     return {fw: intent_agreement(p) for fw, p in pairs.items()}
 
 
@@ -440,7 +732,7 @@ def _optimum(plan: Sequence[PlannedSession], configs: Sequence[DictConfig], fw: 
     that day has reached), the target Fig 5.3 draws the settled parameters against."""
     out = {}
     for p, c in zip(plan, configs, strict=True):
-        if p.framework == fw:
+        if p.condition == fw:
             perception = PerceptionSettings.load(OmegaConf.to_container(c.user.perception, resolve=True))  # type: ignore[arg-type]
             for task, pref in c.user.preferences.items():
                 moved = stable_preference(Params(float(pref.scale_pct), float(pref.delay_s)), user_day(c), perception)
@@ -467,20 +759,29 @@ def recompute_study(study_dir: Path) -> dict[str, Any]:
     cfg = load_yaml(path)
     try:
         validate_study(cfg)
-        plan = plan_sessions(cfg.study, int(cfg.seed), None if cfg.cohort is None else int(cfg.cohort))
+        protocol = load_protocol(cfg, str(path), _group_options) if is_protocol(cfg.study) else None
+        steps, plan = _plan(cfg, protocol)
     except ConfigError as exc:
         raise CorruptFileError(f"{path} is not a valid study config: {exc}") from None
-    configs, records = [], []
-    for planned in plan:
+    configs = []
+    for k, planned in enumerate(plan):
         run_dir = _session_dir(study_dir, planned)
         if not (run_dir / "summary.json").exists():
             raise RecordError(
                 f"{run_dir} has no summary.json: session {planned.index + 1} of {len(plan)} did not finish, so the "
                 f"study has no report yet. Finish it with `exorun resume={study_dir}` (it writes the report)."
             )
+        if not planned.framework:  # a protocol block that named none ran the composed framework
+            framework = OmegaConf.select(load_yaml(run_dir / "config.yaml"), "framework.name")
+            plan[k] = planned = dataclasses.replace(planned, framework=str(framework))
         configs.append(load_session_config(run_dir, planned))
+    if steps is not None:
+        steps, plan = _with_composed(steps, plan, configs)
+    records: list[Interaction] = []
+    for planned in plan:
+        run_dir = _session_dir(study_dir, planned)
         records += _on_study_laps(read_interactions(run_dir / "interactions.jsonl"), planned, int(cfg.track.laps))
-    return write_study_outputs(study_dir, cfg, records, plan, configs)
+    return write_study_outputs(study_dir, cfg, records, plan, configs, protocol, steps)
 
 
 def load_yaml(path: Path) -> DictConfig:
@@ -512,7 +813,7 @@ def load_session_config(run_dir: Path, planned: PlannedSession) -> DictConfig:
     found = tuple(OmegaConf.select(cfg, k) for k in keys)
     expected: tuple[Any, ...] = (planned.participant, planned.framework, planned.seed)
     what = "participant, framework, seed"
-    if planned.days > 1:  # the days of one participant and framework share a seed: the day tells them apart
+    if planned.dated:  # the days of one participant and framework share a seed: the day tells them apart
         found += (OmegaConf.select(cfg, "user.day", default=1),)
         expected += (planned.day,)
         what += ", day"
@@ -606,6 +907,8 @@ def _key(override: str) -> str:
 
 def _session_dir(study_dir: Path, planned: PlannedSession) -> Path:
     """`<index>_<participant>_<framework>`, with `_d<day>` in a study over several days."""
+    if planned.dirname:
+        return study_dir / "sessions" / planned.dirname
     day = f"_d{planned.day}" if planned.days > 1 else ""
     return study_dir / "sessions" / f"{planned.index:02d}_{planned.participant}_{planned.framework}{day}"
 

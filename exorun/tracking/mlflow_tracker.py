@@ -209,6 +209,16 @@ def iteration_metrics(record: Interaction, step: int) -> list[MetricRow]:
     ]
 
 
+class ParentRun:
+    """A study's parent run as a worker process sees it: its id only (the parent itself, with its
+    logging thread, stays in the study's process). Sessions log under it as children."""
+
+    def __init__(self, run_id: str) -> None:
+        self.run_id: str | None = run_id
+        self.started = threading.Event()
+        self.started.set()
+
+
 class MlflowTracker:
     """Every MLflow call runs on one worker thread, in order, so the session never waits on
     the tracking backend (import ≈0.7 s, SQLite commits, HTTP); `finish` drains the queue.
@@ -224,7 +234,7 @@ class MlflowTracker:
         run_dir: Path,
         tags: Mapping[str, str],
         run_name: str,
-        parent: MlflowTracker | None = None,
+        parent: MlflowTracker | ParentRun | None = None,
         launch_dir: Path | None = None,
         artifacts: tuple[str, ...] = (
             "config.yaml",

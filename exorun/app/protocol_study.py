@@ -1,0 +1,277 @@
+"""A study written in the protocol language (`study.sessions`, docs/protocols.md): its schedule,
+the dry run that prints it, and the steps that are not session runs (breaks, questionnaires).
+
+The run blocks of the schedule are ordinary sessions: `exorun.app.study` runs them as it runs the
+flat form's (`study.frameworks`), each in its own run directory under `sessions/`. What this
+module adds is kept in the study directory beside them: `schedule.json` (the whole schedule, as
+planned when the study began), `steps.jsonl` (one line per finished break or questionnaire step,
+so a resume skips it) and `questionnaires.jsonl` (the answers, one line per participant, block and
+questionnaire).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from collections.abc import Callable, Sequence
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+from omegaconf import DictConfig, OmegaConf, open_dict
+from rich.console import Console
+from rich.table import Table
+
+from exorun.protocol.errors import ProtocolError
+from exorun.protocol.parse import Known, parse_protocol
+from exorun.protocol.questionnaires import Questionnaire
+from exorun.protocol.schedule import Step, balance_note, build_schedule
+from exorun.protocol.spec import Protocol
+from exorun.records.interaction import Interaction
+from exorun.records.jsonl import JsonlWriter, read_jsonl
+
+SCHEDULE_FILE = "schedule.json"
+STEPS_FILE = "steps.jsonl"
+ANSWERS_FILE = "questionnaires.jsonl"
+# The population a cohort is drawn from when the protocol names none: the pilot's (docs/config.md).
+DEFAULT_POPULATION = {
+    "profiles": ["p1", "p2", "p3"],
+    "scale_sd_pct": 3.0,
+    "delay_sd_s": 0.03,
+    "tilt_sd_deg": 2.0,
+    "weight_cv": 0.15,
+}
+DEFAULT_RESAMPLES = 2000
+# What `study.analysis.figures` may choose, one per file of exorun.app.study.FIGURES.
+FIGURE_NAMES = ("satisfaction", "outcomes", "settled", "comparison")
+
+
+def is_protocol(study: Any) -> bool:
+    """The protocol language (sessions and blocks) rather than the flat form (`frameworks`)."""
+    return OmegaConf.is_dict(study) and "sessions" in study
+
+
+def fill_defaults(cfg: DictConfig) -> None:
+    """The keys a protocol may leave out, written into the study's config (so a resume plans
+    from exactly what the study began with)."""
+    with open_dict(cfg):
+        if cfg.study.get("population") is None:
+            cfg.study.population = DEFAULT_POPULATION
+        if cfg.study.get("bootstrap_resamples") is None:
+            cfg.study.bootstrap_resamples = DEFAULT_RESAMPLES
+
+
+def load_protocol(cfg: DictConfig, source: str, options: Callable[[str], Sequence[str]]) -> Protocol:
+    """The study's protocol, or ProtocolError naming `source` (the protocol file or the study's
+    config.yaml), the key path and what is allowed."""
+    from exorun.reports.study_summary import STATISTICS
+
+    study = OmegaConf.to_container(cfg.study, resolve=True)
+    assert isinstance(study, dict)
+    cohort = None if cfg.get("cohort") is None else int(cfg.cohort)
+    known = Known(options=options, metrics=tuple(STATISTICS), figures=FIGURE_NAMES)
+    try:
+        protocol = parse_protocol(study, known, cohort)
+    except ProtocolError as exc:
+        raise exc.in_file(source) from None
+    return dataclasses.replace(protocol, source=source)
+
+
+def schedule_of(cfg: DictConfig, protocol: Protocol) -> list[Step]:
+    return build_schedule(protocol, int(cfg.seed), list(cfg.study.population.profiles))
+
+
+def check_laps(steps: Sequence[Step], laps_of: dict[int, int]) -> list[Step]:
+    """The schedule with each run's composed lap count and the study laps numbered from it
+    (a block without `laps`, or a command line's `track.laps=`, decides only when composed)."""
+    done: dict[tuple[str, str], int] = {}
+    out = []
+    for s in steps:
+        if s.kind != "run":
+            out.append(s)
+            continue
+        laps = laps_of[s.index]
+        key = (s.participant, s.label)
+        out.append(dataclasses.replace(s, laps=laps, lap_offset=done.get(key, 0)))
+        done[key] = done.get(key, 0) + laps
+    return out
+
+
+def schedule_table(protocol: Protocol, steps: Sequence[Step], limit: int = 60) -> Table:
+    """The schedule as a person checks it before a study: participant × session × block."""
+    synthetic = "simulated participants" if not protocol.human else "real participants"
+    table = Table(title=f"schedule · study {protocol.name} · {len(steps)} steps · {synthetic}", title_justify="left")
+    extra = {s.index: _extra_overrides(s) for s in steps}
+    columns = ["#", "participant", "session", "day", "block", "what", "condition", "seed", "laps"]
+    if any(extra.values()):
+        columns.append("overrides")
+    for col in columns:
+        table.add_column(col, justify="left" if col in ("participant", "what", "condition", "overrides") else "right")
+    for s in steps[:limit]:
+        row = [
+            str(s.index + 1),
+            s.participant,
+            str(s.session),
+            str(s.day),
+            str(s.block),
+            _what(s),
+            " · ".join(v for _, v in s.condition) or "—",
+            "" if s.seed is None else str(s.seed),
+            "" if s.laps is None else str(s.laps),
+        ]
+        table.add_row(*row, *([extra[s.index]] if len(columns) > len(row) else []))
+    if len(steps) > limit:
+        table.add_row("…", f"{len(steps) - limit} more", *[""] * (len(columns) - 2))
+    return table
+
+
+def _extra_overrides(s: Step) -> str:
+    """The overrides the other columns do not already show (track and laps)."""
+    return " ".join(o for o in s.overrides if not o.startswith(("track.laps=", "track="))) if s.kind == "run" else ""
+
+
+def _what(s: Step) -> str:
+    if s.kind == "run":
+        return f"{'calibrate + ' if s.calibrate else ''}run {s.framework or ''}".rstrip()
+    if s.kind == "break":
+        return "break (operator)" if s.until_operator else f"break {s.break_s:g} s"
+    return "ask " + ", ".join(s.questionnaires)
+
+
+def print_dry_run(console: Console, protocol: Protocol, steps: Sequence[Step]) -> None:
+    console.print(schedule_table(protocol, steps, limit=10_000), width=max(console.width, 110))
+    runs = sum(s.kind == "run" for s in steps)
+    console.print(
+        f"dry run: {len(steps)} steps ({runs} session runs) for {len({s.participant for s in steps})} participants, "
+        "every session config composed and validated; nothing was run or written.",
+        soft_wrap=True,
+    )
+    note = balance_note(protocol)
+    if note:
+        console.print(f"[yellow]note: {note}[/]", soft_wrap=True)
+
+
+def schedule_record(steps: Sequence[Step]) -> list[dict[str, Any]]:
+    """schedule.json's rows (the order rule's result, stored with the study)."""
+    return [
+        {
+            "index": s.index,
+            "kind": s.kind,
+            "participant": s.participant,
+            "session": s.session,
+            "day": s.day,
+            "block": s.block,
+            "condition": dict(s.condition),
+            "label": s.label or None,
+            "framework": s.framework,
+            "seed": s.seed,
+            "laps": s.laps,
+            "lap_offset": s.lap_offset if s.kind == "run" else None,
+            "overrides": list(s.overrides),
+            "calibrate": s.calibrate,
+            "questionnaires": list(s.questionnaires),
+            "break_s": s.break_s,
+            "until_operator": s.until_operator,
+            "name": s.name,
+        }
+        for s in steps
+    ]
+
+
+# -- steps that are not runs ------------------------------------------------------------------
+
+
+def finished_steps(study_dir: Path) -> set[int]:
+    return {int(line["index"]) for line in read_jsonl(study_dir / STEPS_FILE, check=_check_step)}
+
+
+def _check_step(line: dict[str, Any]) -> None:
+    if not isinstance(line.get("index"), int) or line.get("kind") not in ("break", "questionnaire"):
+        raise ValueError("a step line needs an integer `index` and `kind` break or questionnaire")
+
+
+def answered(study_dir: Path) -> set[tuple[int, str]]:
+    """(step, questionnaire) already answered: a resume asks only the rest of a step."""
+    return {
+        (int(a["step"]), str(a["questionnaire"])) for a in read_jsonl(study_dir / ANSWERS_FILE, check=_check_answer)
+    }
+
+
+def _check_answer(line: dict[str, Any]) -> None:
+    if not isinstance(line.get("step"), int) or not isinstance(line.get("answers"), dict):
+        raise ValueError("an answer line needs an integer `step` and an `answers` mapping")
+
+
+def take_break(step: Step, human: bool, console: Console, ask: Callable[[str], str] = input) -> dict[str, Any]:
+    """A real participant rests: a countdown, or until the operator presses Enter. A simulated one
+    does not wait (its break is recorded, not slept: a simulated person does not tire of waiting)."""
+    if not human:
+        return {"planned_s": step.break_s, "waited_s": 0.0, "mode": "simulated (not waited)"}
+    start = time.monotonic()
+    if step.until_operator:
+        ask(f"break for {step.participant}: press Enter when the participant is ready to continue > ")
+    else:
+        end = start + float(step.break_s or 0.0)
+        with console.status(f"break for {step.participant}") as status:
+            while (left := end - time.monotonic()) > 0:
+                status.update(
+                    f"break for {step.participant}: {left:4.0f} s left (ctrl-C stops the study; resume later)"
+                )
+                time.sleep(min(1.0, left))
+    return {
+        "planned_s": step.break_s,
+        "waited_s": round(time.monotonic() - start, 1),
+        "mode": "operator" if step.until_operator else "timed",
+    }
+
+
+def step_line(step: Step, extra: dict[str, Any]) -> dict[str, Any]:
+    return {
+        "index": step.index,
+        "kind": step.kind,
+        "participant": step.participant,
+        "session": step.session,
+        "block": step.block,
+        "finished": datetime.now(UTC).isoformat(timespec="seconds"),
+        **extra,
+    }
+
+
+def ask_questionnaires(
+    study_dir: Path,
+    step: Step,
+    protocol: Protocol,
+    records: Sequence[Interaction],
+    answer: Callable[[Questionnaire], tuple[dict[str, Any], str]],
+) -> list[dict[str, Any]]:
+    """Every questionnaire of the step not answered yet, each line durable before the next is
+    asked. `answer(q)` gives (answers, respondent): the simulated person's or the console's."""
+    done = answered(study_dir)
+    lines = []
+    with JsonlWriter(study_dir / ANSWERS_FILE) as out:
+        for name in step.questionnaires:
+            if (step.index, name) in done:
+                continue
+            q = protocol.questionnaires[name]
+            answers, respondent = answer(q)
+            q.check(answers)
+            line = {
+                "step": step.index,
+                "questionnaire": name,
+                "participant": step.participant,
+                "session": step.session,
+                "day": step.day,
+                "block": step.block,
+                "condition": dict(step.condition),
+                "label": step.label or None,
+                "answers": answers,
+                "score": q.score_of(answers),
+                "score_name": q.score_name,
+                "records": len(records),
+                "respondent": respondent,
+                "synthetic": respondent == "simulated",
+                "timestamp": datetime.now(UTC).isoformat(timespec="seconds"),
+            }
+            out.append(line)
+            lines.append(line)
+    return lines
