@@ -37,7 +37,8 @@ def run(out: Path, cohort: int, seed: int, frameworks: list[str], extra: list[st
     if (out / "summary.json").exists():
         return out
     cmd = [
-        "exorun", "protocol=drift", f"cohort={cohort}", f"seed={seed}", f"study.frameworks=[{','.join(frameworks)}]",
+        "exorun", "protocol=drift", f"cohort={cohort}", f"seed={seed}",
+        f"study.conditions.framework=[{','.join(frameworks)}]",
         "tracking=none", "ui.progress=false", "study.bootstrap_resamples=100", f"hydra.run.dir={out}", *extra,
     ]  # fmt: skip
     proc = subprocess.run(cmd, capture_output=True, text=True)

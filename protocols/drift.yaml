@@ -8,18 +8,15 @@
 #
 #   exorun protocol=drift cohort=30     # 30 participants drawn from the population model
 #   exorun protocol=drift               # the three profiles p1–p3 themselves
+#   exorun protocol=drift --dry-run     # the schedule: participant × day × framework
 #
 # The shift is set here for every participant (`user.perception.shift_*`, hidden from the
-# system under test); the cohort draw keeps it. Days share the one-day seed scheme (participant
-# i gets seed + i on every day); the days differ by `user.day`, which keys the day-to-day draw
-# and the simulated person's rating and speech noise. The summary numbers laps across days
-# (day 3's lap 1 is lap 5). Participants are SIMULATED (synthetic profiles after thesis Fig 5.3).
-defaults:
-  - override /track: five_task
-
+# system under test); the cohort draw keeps it. Seeds are paired (participant i gets seed + i on
+# every day); the days differ by `user.day`, which keys the day-to-day draw and the simulated
+# person's rating and speech noise. The summary numbers laps across days (day 3's lap 1 is study
+# lap 5; summary.json's protocol.lap_map). Each learning policy is compared with its no-learning
+# control on the same people. Participants are SIMULATED (synthetic profiles after thesis Fig 5.3).
 seed: 0
-track:
-  laps: 2
 
 user:
   perception:
@@ -30,10 +27,19 @@ user:
 study:
   name: drift
   participants: [p1, p2, p3]
-  frameworks: [f3, random_mask, f4, f4_static]
-  order: declared
-  paired_seeds: true
-  days: 3
+  conditions: {framework: [f3, random_mask, f4, f4_static]}
+  order: {framework: declared}
+  seeds: paired
+  blocks:
+    day: {framework: $framework, track: five_task, laps: 2}
+  sessions:
+    - {day: 1, blocks: [{use: day}]}
+    - {day: 2, blocks: [{use: day}]}
+    - {day: 3, blocks: [{use: day}]}
+  analysis:
+    compare: framework
+    by: [day, lap]
+    controls: {f3: random_mask, f4: f4_static}
   bootstrap_resamples: 2000
   population:
     profiles: [p1, p2, p3]

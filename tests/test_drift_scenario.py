@@ -224,20 +224,20 @@ def test_days_plan_a_session_per_participant_framework_and_day(study_cfg, tmp_pa
 
 
 def test_the_drift_protocol_shifts_every_cohort_participant_from_day_3(study_cfg, tmp_path):
-    from exorun.app.study import plan_sessions, session_config, validate_study
+    from exorun.app.protocol_study import load_protocol
+    from exorun.app.study import _group_options, _plan, session_config, validate_study
 
     cfg = compose("config", overrides=["protocol=drift", "tracking=none", "cohort=4"])
     validate_study(cfg)
-    assert (
-        cfg.study.days == 3
-        and list(cfg.study.frameworks) == ["f3", "random_mask", "f4", "f4_static"]
-        and cfg.track.laps == 2
-    )
-    plan = plan_sessions(cfg.study, int(cfg.seed), 4)
+    protocol = load_protocol(cfg, "protocols/drift.yaml", _group_options)
+    assert protocol.levels("framework") == ("f3", "random_mask", "f4", "f4_static")
+    assert [s.day for s in protocol.sessions] == [1, 2, 3]
+    _, plan = _plan(cfg, protocol)
     assert len(plan) == 4 * 3 * 4  # people × days × frameworks
+    assert all("track.laps=2" in p.overrides for p in plan)
     for planned in plan[::5]:
         scfg = session_config(["protocol=drift", "tracking=none", "cohort=4"], planned, cfg, tmp_path)
-        assert scfg.user.id == planned.participant and scfg.user.day == planned.day
+        assert scfg.user.id == planned.participant and scfg.user.day == planned.day and scfg.track.laps == 2
         perception = scfg.user.perception
         assert (perception.shift_day, perception.shift_scale_pct, perception.shift_delay_s) == (3, 8.0, 0.05)
 

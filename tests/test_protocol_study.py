@@ -179,3 +179,90 @@ def test_a_study_stopped_between_blocks_resumes_with_the_next_unfinished_one(exa
     assert _answers(study) == _answers(example)
     again = _ok(_run(study.parent, f"resume={study}"))  # finished: nothing runs again
     assert _answers(study) == _answers(example) and "study two_day_drift" in again.stdout
+
+
+def test_the_pilot_in_the_protocol_language_runs_the_flat_pilots_sessions(tmp_path):
+    """protocols/pilot.yaml (sessions and blocks) and protocols/pilot_flat.yaml (the flat form):
+    the same people, frameworks, seeds and order, so the same records and numbers."""
+    quick = ("tracking=none", "ui.progress=false", "track.laps=1")
+    new, flat = tmp_path / "new", tmp_path / "flat"
+    _ok(_run(tmp_path, "protocol=pilot", *quick, f"hydra.run.dir={new}"))
+    _ok(_run(tmp_path, "protocol=pilot_flat", *quick, f"hydra.run.dir={flat}"))
+    a, b = json.loads((new / "summary.json").read_text()), json.loads((flat / "summary.json").read_text())
+    assert a["frameworks"] == b["frameworks"] and a["comparisons"] == b["comparisons"]
+    answers = _lines(new / "questionnaires.jsonl")
+    assert sorted({a["questionnaire"] for a in answers}) == ["nasa_tlx", "usability"]
+    assert len(answers) == 3 * 3 + 3  # a NASA-TLX per framework, the usability survey at the end
+    rests = [s for s in _lines(new / "steps.jsonl") if s["kind"] == "break"]
+    assert len(rests) == 3 * 2  # a rest between the three frameworks
+
+
+@pytest.mark.parametrize("launcher", ["joblib", "submitit"])
+def test_parallel_participants_give_the_sequential_results(example, tmp_path, launcher):
+    study = tmp_path / "par"
+    _ok(_run(tmp_path, *EXAMPLE, "++study.jobs=2", f"++study.launcher={launcher}", f"hydra.run.dir={study}"))
+    a, b = json.loads((study / "summary.json").read_text()), json.loads((example / "summary.json").read_text())
+    assert a["frameworks"] == b["frameworks"] and a["protocol"] == b["protocol"]
+    assert _answers(study) == _answers(example)
+    for d in (example / "sessions").iterdir():
+        ours = [json.loads(x) for x in (study / "sessions" / d.name / "interactions.jsonl").read_text().splitlines()]
+        theirs = [json.loads(x) for x in (d / "interactions.jsonl").read_text().splitlines()]
+        keep = ("participant", "framework", "lap", "task", "iteration", "likert", "transcript", "params_after")
+        assert [{k: r[k] for k in keep} for r in ours] == [{k: r[k] for k in keep} for r in theirs]
+
+
+ENROLLED = """# @package _global_
+study:
+  name: lab_two_days
+  participants: {enrolled: [P07, P08]}
+  sessions:
+    - day: 1
+      blocks: [{framework: f3, track: five_task, laps: 1, questionnaires: [nasa_tlx]}]
+    - day: 2
+      blocks: [{framework: f3, track: five_task, laps: 1}]
+"""
+
+
+def test_a_study_of_real_participants_runs_one_session_per_invocation(tmp_path):
+    from exorun.app.enroll import enroll
+    from tests.test_console import Terminal
+
+    data = tmp_path / "data"
+    for pid in ("P07", "P08"):
+        enroll(pid, data)
+    (tmp_path / "lab.yaml").write_text(ENROLLED)
+    args = ["protocol=lab.yaml", "store=lab", f"store.dir={data}", "tracking=none", "hydra.run.dir=study"]
+    t = Terminal([*exorun_cmd(), *args], tmp_path)
+    t.expect(r"\[e\] start an episode")  # level walking: one request, rated well
+    t.send("e")
+    t.expect(r"feedback \(typed\) >")
+    t.send("more help please")
+    t.expect(r"Likert rating 1–7")
+    t.send("6")
+    for _ in range(4):  # the other four tasks: the participant asks for nothing
+        t.expect(r"\[e\] start an episode")
+        t.send("n")
+    t.expect(r"NASA-TLX")
+    for answer in ("40", "fifty", "55", "35", "60", "20", "10"):  # "fifty" is re-asked
+        t.expect(r"> ", timeout=30)
+        t.send(answer)
+    t.expect(r"Next: P08 · session 1 \(day 1\)")
+    assert t.wait() == 0
+    answers = _lines(tmp_path / "study" / "questionnaires.jsonl")
+    assert len(answers) == 1 and answers[0]["respondent"] == "operator" and answers[0]["synthetic"] is False
+    assert answers[0]["answers"]["physical_demand"] == 55
+    assert len(_lines(tmp_path / "study" / "sessions" / "000_P07_s1b1_f3" / "interactions.jsonl")) == 1
+    assert not (tmp_path / "study" / "summary.json").exists()
+    # the next participant's first session, when they are here
+    r = Terminal([*exorun_cmd(), "resume=study"], tmp_path)
+    for _ in range(5):
+        r.expect(r"\[e\] start an episode")
+        r.send("n")
+    r.expect(r"NASA-TLX")
+    for answer in ("40", "55", "35", "60", "20", "10"):
+        r.expect(r"> ", timeout=30)
+        r.send(answer)
+    r.expect(r"Next: P07 · session 2 \(day 2\)")
+    assert r.wait() == 0
+    assert len(_lines(tmp_path / "study" / "questionnaires.jsonl")) == 2
+    assert (data / "P07" / "calibration.json").exists()  # a real participant's data stays in the lab store

@@ -370,7 +370,8 @@ def _exorun(*args: str, cwd: Path, timeout: float = 120) -> subprocess.Completed
 @pytest.mark.slow
 def test_cli_fits_a_real_study_and_its_twins_run_subprocess(tmp_path):
     study = tmp_path / "study"
-    done = _exorun("protocol=pilot_flat", "study.frameworks=[f3]", "tracking=none", f"hydra.run.dir={study}", cwd=tmp_path)
+    overrides = ("protocol=pilot_flat", "study.frameworks=[f3]", "tracking=none", f"hydra.run.dir={study}")
+    done = _exorun(*overrides, cwd=tmp_path)
     assert done.returncode == 0, done.stderr
     conf = tmp_path / "twins"
     done = subprocess.run(

@@ -188,17 +188,18 @@ def protocol_arguments(argv: list[str], cwd: Path) -> list[str]:
         (root / "protocol" / f"{name}.yaml").symlink_to(path.resolve())
         out = [a for a in out if _overrides([a]).get("protocol") is None]
         out += [f"protocol={name}", f"hydra.searchpath=[file://{root}]"]
-        _protocol_file = str(path)
+        _protocol_file = (str(path), root)
     return out
 
 
-_protocol_file: str | None = None  # a protocol given as a file path: its messages name the file
+# A protocol given as a file path: (the path its messages name, the search-path root that holds it).
+_protocol_file: tuple[str, Path] | None = None
 
 
 def protocol_source() -> str | None:
     """The protocol file a study was composed from (for its error messages)."""
     if _protocol_file:
-        return _protocol_file
+        return _protocol_file[0]
     choice = HydraConfig.get().runtime.choices.get("protocol")
     if not choice:
         return None
@@ -537,7 +538,10 @@ def _run_study(cfg: DictConfig, run_dir: Path, launch_dir: Path, overrides: list
 
     resume = bool(cfg.get("resume"))
     source = None if resume else protocol_source()
-    summary = run_study(cfg, run_dir, launch_dir, overrides, console, show_progress=not multirun, source=source)
+    root = None if resume or _protocol_file is None else _protocol_file[1]
+    summary = run_study(
+        cfg, run_dir, launch_dir, overrides, console, show_progress=not multirun, source=source, protocol_root=root
+    )
     if summary.get("dry_run"):
         discard_fresh_dir(run_dir, launch_dir)  # Hydra made it; a dry run writes nothing
         return summary

@@ -126,8 +126,13 @@ def schedule_table(protocol: Protocol, steps: Sequence[Step], limit: int = 60) -
 
 
 def _extra_overrides(s: Step) -> str:
-    """The overrides the other columns do not already show (track and laps)."""
-    return " ".join(o for o in s.overrides if not o.startswith(("track.laps=", "track="))) if s.kind == "run" else ""
+    """The overrides the other columns do not already show (track, laps, the condition's levels)."""
+    if s.kind != "run":
+        return ""
+    shown = {v for _, v in s.condition}
+    return " ".join(
+        o for o in s.overrides if not o.startswith(("track.laps=", "track=")) and o.partition("=")[2] not in shown
+    )
 
 
 def _what(s: Step) -> str:
@@ -139,7 +144,9 @@ def _what(s: Step) -> str:
 
 
 def print_dry_run(console: Console, protocol: Protocol, steps: Sequence[Step]) -> None:
-    console.print(schedule_table(protocol, steps, limit=10_000), width=max(console.width, 110))
+    # Rich wraps a table to the terminal (80 columns when piped): a schedule is read row by row.
+    wide = Console(width=max(console.width, 150), file=console.file, highlight=False)
+    wide.print(schedule_table(protocol, steps, limit=10_000))
     runs = sum(s.kind == "run" for s in steps)
     console.print(
         f"dry run: {len(steps)} steps ({runs} session runs) for {len({s.participant for s in steps})} participants, "

@@ -26,6 +26,7 @@ import hashlib
 import json
 import os
 import re
+import shutil
 from collections.abc import Sequence
 from dataclasses import dataclass
 from datetime import UTC, datetime
@@ -92,6 +93,7 @@ FIGURES = (
 # What run_study writes first: the overrides it was given, so a resume composes the sessions
 # it has not run yet exactly as the original command line would have.
 STUDY_FILE = "study.json"
+PROTOCOL_COPY = ".protocol"  # a protocol given as a file: its copy, as a config group (protocol/<name>.yaml)
 ORDERS = ("declared", "counterbalanced")
 MAX_COHORT = 1000  # participants; each runs every framework in this one process: beyond, split the study
 MAX_DAYS = 30  # `study.days`: a month of visits; beyond, split the study
@@ -255,7 +257,8 @@ def session_config(
         cfg.study = None
         cfg.cohort = None
         cfg.resume = None
-        cfg.store.dir = str(study_dir / "participants")
+        if planned.profile != "human":  # a real participant's data stays in the lab store they are enrolled in
+            cfg.store.dir = str(study_dir / "participants")
         cfg.ui.progress = False
         if planned.dated:  # the study's day; a flat one-day study keeps the profile's (or the command line's)
             cfg.user.day = planned.day
@@ -281,6 +284,7 @@ def run_study(
     console: Console,
     show_progress: bool = True,
     source: str | None = None,
+    protocol_root: Path | None = None,
 ) -> dict[str, Any]:
     """Run (or, with `cfg.resume` set, continue) the study in `study_dir`; its summary.
 
@@ -288,7 +292,9 @@ def run_study(
     was started with (study.json), so it cannot turn into another study half-way. `source` names
     the protocol file in messages. With `study.dry_run` the schedule is printed and nothing is
     run or written (the summary then says `dry_run`). A study of real participants stops after
-    each of their sessions (`paused` in the summary): resume it when the next one comes."""
+    each of their sessions (`paused` in the summary): resume it when the next one comes.
+    `protocol_root`: the search-path folder holding a protocol given as a file (`protocol=x.yaml`);
+    the study keeps a copy of it (`.protocol/`), which its resume composes from."""
     validate_study(cfg)
     resuming = bool(cfg.get("resume"))
     dry_run = bool(cfg.study.get("dry_run")) and not resuming
@@ -307,6 +313,9 @@ def run_study(
     if is_protocol(study):
         protocol = load_protocol(cfg, source or str(study_dir / "config.yaml"), _group_options)
     base = [o for o in overrides if _key(o) not in ("user", "framework", "seed")]
+    if protocol_root is not None:  # compose from the file where it is now; resumes from the study's copy
+        base.append(f"hydra.searchpath=[file://{protocol_root}]")
+        overrides = [*overrides, f"hydra.searchpath=[file://{study_dir / PROTOCOL_COPY}]"]
     steps, plan = _plan(cfg, protocol)
     # Compose and validate every session before any runs: a bad value fails the whole study up front.
     configs = [session_config(base, p, cfg, study_dir) for p in plan]
@@ -324,6 +333,8 @@ def run_study(
         ]
     else:
         study_dir.mkdir(parents=True, exist_ok=True)
+        if protocol_root is not None:
+            shutil.copytree(protocol_root, study_dir / PROTOCOL_COPY, symlinks=False)
         OmegaConf.save(cfg, study_dir / "config.yaml", resolve=True)
         # A resume runs under config.yaml: its hash lets the resume refuse one edited since (check_study_config).
         digest = _sha256(study_dir / "config.yaml")
@@ -483,7 +494,9 @@ def _run_planned(
             OmegaConf.save(scfg, run_dir / "config.yaml", resolve=True)
         parts = build_components(scfg, run_dir, launch_dir, parent_tracker=parent)
         faults = injected_faults(scfg.debug.sigkill_after_records)
-        session = Session(session_spec(scfg), parts, run_dir, record_listeners=faults)
+        # The operator console shows the session as it goes (its panels listen to the session's events).
+        listeners = [parts.participant] if scfg.participant.kind == "human" else []
+        session = Session(session_spec(scfg), parts, run_dir, listeners=listeners, record_listeners=faults)
         return session.run().records, False
 
 
@@ -696,7 +709,7 @@ def _on_study_laps(records: list[Interaction], planned: PlannedSession, laps: in
 def _write_oracle(oracle: JsonlWriter, cfg: DictConfig, records: list[Interaction]) -> None:
     """Simulation only, after the fact: what each applied setting lost against the hidden optimum
     as it was at the trial that rated it (the preference may move within a session)."""
-    if not records:
+    if not records or cfg.participant.kind == "human":  # a real person's preference is not known
         return
     person = build_participant(cfg, build_world(cfg))
     for r in records:
@@ -732,7 +745,7 @@ def _optimum(plan: Sequence[PlannedSession], configs: Sequence[DictConfig], fw: 
     that day has reached), the target Fig 5.3 draws the settled parameters against."""
     out = {}
     for p, c in zip(plan, configs, strict=True):
-        if p.condition == fw:
+        if p.condition == fw and c.participant.kind != "human":  # a real person's preference is not known
             perception = PerceptionSettings.load(OmegaConf.to_container(c.user.perception, resolve=True))  # type: ignore[arg-type]
             for task, pref in c.user.preferences.items():
                 moved = stable_preference(Params(float(pref.scale_pct), float(pref.delay_s)), user_day(c), perception)
@@ -823,7 +836,8 @@ def load_session_config(run_dir: Path, planned: PlannedSession) -> DictConfig:
             f"{expected} in {run_dir.name}: the session directory does not belong to this study. Move it "
             "aside, or restore the study's own config.yaml."
         )
-    if not OmegaConf.is_dict(OmegaConf.select(cfg, "user.preferences")):
+    human = OmegaConf.select(cfg, "participant.kind") == "human"  # a real person has no hidden preferences
+    if not human and not OmegaConf.is_dict(OmegaConf.select(cfg, "user.preferences")):
         raise CorruptFileError(f"{path} has no `user.preferences`, so it is not an exorun session config.")
     with open_dict(cfg):
         cfg.debug.sigkill_after_records = None  # a fault injected once is not injected again
