@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import atexit
 import contextlib
 import errno
 import os
@@ -14,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 import hydra
+import yaml
 from hydra.core.hydra_config import HydraConfig
 from hydra.types import RunMode
 from omegaconf import DictConfig, OmegaConf
@@ -182,14 +184,36 @@ def protocol_arguments(argv: list[str], cwd: Path) -> list[str]:
                 f"`protocol={value}`: {path} is not a file. Name a protocol in protocols/ (protocol=pilot) or "
                 "the path of a protocol YAML file (protocol=studies/my_study.yaml)."
             )
+        text = _protocol_text(path, value)
         root = Path(tempfile.mkdtemp(prefix="exorun-protocol-"))
+        atexit.register(shutil.rmtree, root, True)  # the study keeps its own copy (.protocol/)
         (root / "protocol").mkdir()
         name = f"_file_{re.sub(r'[^A-Za-z0-9_]', '_', path.stem)}"
-        (root / "protocol" / f"{name}.yaml").symlink_to(path.resolve())
+        (root / "protocol" / f"{name}.yaml").write_text(text, encoding="utf-8")
         out = [a for a in out if _overrides([a]).get("protocol") is None]
         out += [f"protocol={name}", f"hydra.searchpath=[file://{root}]"]
         _protocol_file = (str(path), root)
     return out
+
+
+def _protocol_text(path: Path, value: str) -> str:
+    """The protocol file's text as Hydra reads a protocol: at the top level of the config. A file
+    that forgot the `# @package _global_` line gets it (else its `study:` would land under
+    `protocol.study` and one plain session would run instead of the study)."""
+    try:
+        text = path.read_text(encoding="utf-8")
+        data = yaml.safe_load(text)
+    except (OSError, UnicodeDecodeError, yaml.YAMLError) as exc:
+        detail = " ".join(str(exc).split())
+        raise ConfigError(f"`protocol={value}`: {path} is not readable YAML ({detail}). Fix the file.") from None
+    if not isinstance(data, dict) or "study" not in data:
+        raise ConfigError(
+            f"`protocol={value}`: {path} declares no `study:` mapping at its top level, so it is not a protocol "
+            "(docs/protocols.md shows one)."
+        )
+    if "@package _global_" not in text.split("\n", 1)[0]:
+        text = "# @package _global_\n" + text
+    return text
 
 
 # A protocol given as a file path: (the path its messages name, the search-path root that holds it).
@@ -552,7 +576,8 @@ def _run_study(cfg: DictConfig, run_dir: Path, launch_dir: Path, overrides: list
         return summary
     console.print(study_table(summary))
     console.print(f"report: {run_dir / 'report.md'}", soft_wrap=True)
-    console.print(f"figures: {', '.join(str(run_dir / 'figures' / f) for f in FIGURES)}", soft_wrap=True)
+    drawn = [str(run_dir / "figures" / f) for f in FIGURES if (run_dir / "figures" / f).exists()]
+    console.print(f"figures: {', '.join(drawn)}", soft_wrap=True)
     return summary
 
 

@@ -153,6 +153,9 @@ def build_exo(
 
     h = cfg.hardware
     controller = controller or build_controller(cfg)
+    # The kernel stamps what socketcan receives with the wall-clock time (MotorPair keeps it);
+    # other interfaces' hardware clocks need not be Unix time, and a simulated bus's never is.
+    bus_stamps_rx = bus is None and str(h.can.interface) == "socketcan"
     if bus is None:
         channel = str(h.can.channel)
         if not socketcan_is_up(channel):
@@ -176,6 +179,7 @@ def build_exo(
             float(cfg.motor.max_temperature_c),
             listeners=[log] if log else [],
             torque_limit_nm=controller.safety.torque_limit_nm,
+            bus_stamps_rx=bus_stamps_rx,
         )
         return ExoDevice(
             motors,

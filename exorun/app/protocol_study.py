@@ -91,7 +91,7 @@ def check_laps(steps: Sequence[Step], laps_of: dict[int, int]) -> list[Step]:
             out.append(s)
             continue
         laps = laps_of[s.index]
-        key = (s.participant, s.label)
+        key = (s.participant, repr((s.condition, s.framework)))  # as exorun.protocol.schedule numbers them
         out.append(dataclasses.replace(s, laps=laps, lap_offset=done.get(key, 0)))
         done[key] = done.get(key, 0) + laps
     return out

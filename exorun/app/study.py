@@ -316,7 +316,9 @@ def run_study(
     if protocol_root is not None:  # compose from the file where it is now; resumes from the study's copy
         base.append(f"hydra.searchpath=[file://{protocol_root}]")
         overrides = [*overrides, f"hydra.searchpath=[file://{study_dir / PROTOCOL_COPY}]"]
-    steps, plan = _plan(cfg, protocol)
+    # A block that names no framework runs the command line's (or the config's default).
+    framework = next((o.partition("=")[2] for o in overrides if _key(o) == "framework"), None)
+    steps, plan = _plan(cfg, protocol, framework)
     # Compose and validate every session before any runs: a bad value fails the whole study up front.
     configs = [session_config(base, p, cfg, study_dir) for p in plan]
     if steps is not None:
@@ -406,12 +408,19 @@ def run_study(
     return summary
 
 
-def _plan(cfg: DictConfig, protocol: Protocol | None) -> tuple[list[Step] | None, list[PlannedSession]]:
-    """(the protocol's schedule or None for the flat form, the session runs in order)."""
+def _plan(
+    cfg: DictConfig, protocol: Protocol | None, framework: str | None = None
+) -> tuple[list[Step] | None, list[PlannedSession]]:
+    """(the protocol's schedule or None for the flat form, the session runs in order).
+    `framework`: what a block that names none runs (the command line's choice)."""
     cohort = None if cfg.cohort is None else int(cfg.cohort)
     if protocol is None:
         return None, plan_sessions(cfg.study, int(cfg.seed), cohort)
     steps = schedule_of(cfg, protocol)
+    if framework:
+        steps = [
+            dataclasses.replace(s, framework=framework) if s.kind == "run" and not s.framework else s for s in steps
+        ]
     plan = [
         PlannedSession(
             k,
@@ -439,11 +448,23 @@ def _with_composed(
     """The schedule with what composing decided: each run's laps (a block without `laps`, or the
     command line's `track.laps=`) and framework (a block that names none runs the composed one)."""
     by_step = {p.step: c for p, c in zip(plan, configs, strict=True)}
-    steps = check_laps(steps, {i: int(c.track.laps) for i, c in by_step.items() if i is not None})
     frameworks = {i: str(c.framework.name) for i, c in by_step.items()}
-    steps = [dataclasses.replace(s, framework=frameworks[s.index]) if s.kind == "run" else s for s in steps]
-    offsets = {s.index: s.lap_offset for s in steps if s.kind == "run"}
-    plan = [dataclasses.replace(p, lap_offset=offsets[p.step], framework=frameworks[p.step]) for p in plan]
+    steps = [
+        dataclasses.replace(
+            s, framework=frameworks[s.index], label=frameworks[s.index] if s.label == "run" else s.label
+        )
+        if s.kind == "run"
+        else s
+        for s in steps
+    ]
+    steps = check_laps(steps, {i: int(c.track.laps) for i, c in by_step.items() if i is not None})
+    runs = {s.index: s for s in steps if s.kind == "run"}
+    plan = [
+        dataclasses.replace(
+            p, lap_offset=runs[p.step].lap_offset, framework=frameworks[p.step], label=runs[p.step].label
+        )
+        for p in plan
+    ]
     return steps, plan
 
 
@@ -658,13 +679,26 @@ def _protocol_summary(
             condition_differences(rows, control, [cond], laps, protocol.analysis.metrics, resamples, seed)
         )
     answers = read_jsonl(study_dir / ANSWERS_FILE)
+    laps_of = lap_map(runs)
+    breakdowns = {}
+    for part in ("session", "day"):
+        if part in protocol.analysis.by:  # the same statistics, pooled over each session's (day's) laps
+            of = {int(k.removeprefix("lap_")): v[part] for k, v in laps_of.items()}
+            values = sorted(set(of.values()))
+            regrouped = [dataclasses.replace(r, lap=values.index(of[r.lap]) + 1) for r in rows if r.lap in of]
+            per = summarize(regrouped, labels, len(values), resamples, seed)["frameworks"]
+            breakdowns[f"by_{part}"] = {
+                label: {f"{part}_{values[int(k.removeprefix('lap_')) - 1]}": m for k, m in v.items() if k != "all"}
+                for label, v in per.items()
+            }
     return {
+        **breakdowns,
         "compare": list(protocol.analysis.compare),
         "by": list(protocol.analysis.by),
         "conditions": labels,
         "reference": reference,
         "controls": dict(controls),
-        "lap_map": lap_map(runs),
+        "lap_map": laps_of,
         "comparisons": comparisons,
         "questionnaires": questionnaire_summary(answers, resamples, seed),
         "synthetic_answers": any(a.get("synthetic") for a in answers),

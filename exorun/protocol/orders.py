@@ -4,9 +4,10 @@
 A Latin square of n levels has n rows (orders); each level appears once in every row and once in
 every column (position), so over a multiple of n participants every level is run equally often
 first, second, …. A *balanced* Latin square (Williams, 1949) also balances first-order carry-over:
-every level immediately follows every other level exactly once. For an even n one square of n rows
-does it; for an odd n no single square can (n − 1 neighbours per row do not divide evenly), so
-Williams uses two: the square and its mirror image, 2n rows in all (`double: true`).
+every level immediately follows every other level exactly once. For an even n Williams' square of
+n rows does it. For an odd n his construction cannot (the differences between neighbours in its
+first row repeat, mod n), and for 3, 5 and 7 levels no balanced square exists at all, so Williams
+uses two: the square and its mirror image, 2n rows, every ordered pair adjacent twice (`double: true`).
 """
 
 from __future__ import annotations

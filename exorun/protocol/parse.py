@@ -343,6 +343,10 @@ def _order(value: Any, factors: tuple[str, ...], conditions: tuple) -> dict[str,
             raise ProtocolError(
                 where, "orders a factor that study.conditions does not declare", f"Factors: {', '.join(factors)}."
             )
+        if factor == "conditions" and len(value) > 1:
+            raise ProtocolError(
+                where, "orders the whole conditions table beside single factors", "Give one or the other, not both."
+            )
         if rows_form and factor != "conditions":
             raise ProtocolError(
                 where, "orders one factor of a conditions table", "Order its rows with `order: {conditions: <rule>}`."
@@ -357,6 +361,12 @@ def _order(value: Any, factors: tuple[str, ...], conditions: tuple) -> dict[str,
         if rule not in ORDER_RULES:
             raise ProtocolError(where, f"= {rule!r} is not an order rule", _rules())
         n = len(conditions) if factor == "conditions" else len({dict(c)[factor] for c in conditions})
+        if double and (rule != "balanced_latin_square" or n % 2 == 0):
+            raise ProtocolError(
+                f"{where}.double",
+                "is set, but only a balanced Latin square of an odd count needs two squares",
+                f"Drop it: {rule} of {n} levels is complete as it is.",
+            )
         if rule == "balanced_latin_square":
             try:
                 williams_square(n, double)

@@ -222,8 +222,11 @@ def _run_step(
     overrides += extra
     compare = protocol.analysis.compare
     label = condition_label(condition, compare) if compare and condition else (framework or "run")
-    offset = laps_done.get(label, 0)
-    laps_done[label] = offset + (laps or 0)
+    # Laps run on per condition (all its factors) and framework: a crossed design's levels each
+    # start at lap 1, so a compared label pools the same lap of each (its marginal).
+    key = repr((condition, framework))
+    offset = laps_done.get(key, 0)
+    laps_done[key] = offset + (laps or 0)
     return Step(
         0,
         "run",

@@ -108,6 +108,25 @@ def protocol_section(summary: Mapping[str, Any]) -> str:
     lines.append("|---|---|---|---|")
     for lap, where in (p.get("lap_map") or {}).items():
         lines.append(f"| {lap.removeprefix('lap_')} | {where['session']} | {where['day']} | {where['lap']} |")
+    for part in ("session", "day"):
+        per = p.get(f"by_{part}")
+        if not per:
+            continue
+        keys = list(next(iter(per.values())).keys())
+        lines += [
+            "",
+            f"### By {part} (pooled over its laps): one-shot rate · end Likert · iterations to satisfaction",
+            "",
+        ]
+        lines.append("| condition | " + " | ".join(k.replace("_", " ") for k in keys) + " |")
+        lines.append("|---|" + "---|" * len(keys))
+        for cond, values in per.items():
+            cells = [
+                f"{fmt(m['one_shot_rate'], '{:.0%}')} · {fmt(m['mean_terminal_likert'], '{:.2f}')} · "
+                f"{fmt(m['iterations_to_satisfaction'], '{:.2f}')}"
+                for m in (values[k] for k in keys)
+            ]
+            lines.append(f"| {cond} | " + " | ".join(cells) + " |")
     for name, per_lap in (p.get("comparisons") or {}).items():
         lines += ["", f"### {name.replace('_minus_', ' − ')} (paired by participant)", ""]
         metrics = list(next(iter(per_lap.values())).keys()) if per_lap else []
