@@ -252,3 +252,29 @@ def test_enrolled_participants_are_scheduled_session_by_session():
     assert {s.profile for s in steps} == {"human"}
     with pytest.raises(ProtocolError, match="one at a time"):
         parse({**study, "jobs": 2})
+
+
+def test_needless_doubling_and_mixed_order_keys_are_refused():
+    with pytest.raises(ProtocolError, match=r"study\.order\.framework\.double"):
+        parse(_with("order", {"framework": {"rule": "balanced_latin_square", "double": True}}))
+    rows = _with("conditions", [{"framework": "f1"}, {"framework": "f3"}])
+    rows["order"] = {"conditions": "random", "framework": "declared"}
+    with pytest.raises(ProtocolError, match="beside single factors"):
+        parse(rows)
+
+
+def test_crossed_levels_each_start_at_lap_one():
+    study = _with("conditions", {"framework": ["f1", "f3"], "model": ["rules", "nlp"]})
+    study["sessions"] = [{"day": 1, "blocks": [{"framework": "$framework", "model": "$model", "laps": 2}]}]
+    runs = [s for s in build_schedule(parse(study, cohort=2), 0, ["p1"]) if s.kind == "run" and s.participant == "c001"]
+    assert [s.lap_offset for s in runs] == [0, 0, 0, 0]  # compared by framework: each model's lap 1 is lap 1
+
+
+def test_per_participant_overrides_reach_only_their_runs():
+    study = _with("participants", {"profiles": ["p1", "p2"], "overrides": {"p2": ["session.trial_walk_s=4.0"]}})
+    runs = [s for s in build_schedule(parse(study), 0) if s.kind == "run"]
+    assert all(("session.trial_walk_s=4.0" in s.overrides) == (s.participant == "p2") for s in runs)
+    with pytest.raises(ProtocolError, match=r"study\.participants\.overrides\.p9"):
+        parse(_with("participants", {"profiles": ["p1"], "overrides": {"p9": ["session.trial_walk_s=4.0"]}}))
+    with pytest.raises(ProtocolError, match="which the study itself decides"):
+        parse(_with("participants", {"profiles": ["p1"], "overrides": {"p1": ["seed=3"]}}))

@@ -61,6 +61,10 @@ def test_the_two_day_example_runs_and_reports_by_session_and_lap(example):
     }
     assert set(summary["frameworks"]["f3"]) == {"lap_1", "lap_2", "lap_3", "lap_4", "all"}
     assert "f3_minus_f1" in proto["comparisons"] and "lap_4" in proto["comparisons"]["f3_minus_f1"]
+    assert set(proto["by_session"]["f1"]) == {"session_1", "session_2"}  # analysis.by: [session, lap]
+    assert proto["by_session"]["f3"]["session_2"]["episodes"] == sum(
+        summary["frameworks"]["f3"][f"lap_{k}"]["episodes"] for k in (3, 4)
+    )
     # every run block is an ordinary run directory, on the day its session is
     sessions = sorted((example / "sessions").iterdir())
     assert len(sessions) == 2 * 2 * 2
@@ -143,6 +147,16 @@ def test_a_bad_protocol_file_is_one_paragraph_naming_file_and_key(tmp_path, text
     paragraph = proc.stderr.strip().splitlines()[0]
     assert str(bad) in paragraph and f"`{where}`" in paragraph, paragraph
     assert not target.exists()
+
+
+def test_a_protocol_file_without_the_package_line_still_declares_a_study(tmp_path):
+    plain = tmp_path / "plain.yaml"
+    plain.write_text(
+        "study:\n  name: plain\n  participants: [p1, p2]\n  sessions: [{day: 1, blocks: [{track: five_task}]}]\n"
+    )
+    proc = _ok(_run(tmp_path, f"protocol={plain}", "framework=f4", "--dry-run"))
+    assert "schedule · study plain · 2 steps" in proc.stdout and "run f4" in proc.stdout  # the command line's
+    assert not list(tmp_path.glob("outputs"))
 
 
 def test_a_protocol_path_that_is_not_a_file_is_refused(tmp_path):

@@ -168,7 +168,8 @@ def protocol_arguments(argv: list[str], cwd: Path) -> list[str]:
     """`--dry-run` as `study.dry_run=true`, and `protocol=<file.yaml>` (a protocol outside
     protocols/) as a config group Hydra can find: the file's folder joins the search path."""
     global _protocol_file
-    out = [a for a in argv if a != "--dry-run"]
+    # `study.dry_run=true` as well as --dry-run: a protocol file need not declare the key.
+    out = [f"++{a}" if a.startswith("study.dry_run=") else a for a in argv if a != "--dry-run"]
     args = _overrides(out)
     value = args.get("protocol", "")
     if "--dry-run" in argv:
