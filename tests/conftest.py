@@ -95,7 +95,7 @@ def exorun_cmd(script: str = "exorun") -> list[str]:
     exe = shutil.which(script)
     if exe:
         return [exe]
-    return [sys.executable, "-m", {"exorun": "exorun.app.cli", "exorun-sync": "exorun.app.sync_cli"}[script]]
+    return [sys.executable, "-m", {"exorun": "exorun.app.entry", "exorun-sync": "exorun.app.sync_cli"}[script]]
 
 
 @pytest.fixture

@@ -1,0 +1,140 @@
+"""The `exorun` command's front door: answers what needs no composition — `--help`, an unknown
+config choice — before Hydra, torch or MLflow are imported, then hands over to exorun.app.cli.
+
+Importing Hydra and the composition root costs a second or more on a small board; `exorun --help`
+and a typo in `framework=f9` should not. Everything else (composition, validation, running) is
+exorun.app.cli's, unchanged.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+# Groups a command line chooses among (`group=option`), and nested ones (`hardware/imu`).
+SKIP = {"hydra", "__pycache__"}
+
+
+def conf_dir() -> Path:
+    """conf/ of a source checkout, or the wheel's exorun/conf (as exorun.app.config decides)."""
+    here = Path(__file__).resolve().parents[1]
+    packaged = here / "conf"
+    return packaged if (packaged / "config.yaml").is_file() else here.parent / "conf"
+
+
+def groups(root: Path) -> dict[str, list[str]]:
+    """group → its options (files `<option>.yaml`, hidden ones `_…` left out)."""
+    out: dict[str, list[str]] = {}
+    for d in sorted(p for p in root.rglob("*") if p.is_dir() and not SKIP & set(p.relative_to(root).parts)):
+        options = sorted(f.stem for f in d.glob("*.yaml") if not f.stem.startswith("_"))
+        if options:
+            out[d.relative_to(root).as_posix()] = options
+    return out
+
+
+def help_text(root: Path) -> str:
+    """The header and footer of conf/config.yaml's `hydra.help`, and the groups with their options."""
+    header, footer = _help_parts(root / "config.yaml")
+    lines = [
+        header.rstrip(),
+        "",
+        "== Configuration groups ==",
+        "Compose your configuration from those groups (group=option)",
+        "",
+    ]
+    lines += [f"{g}: {', '.join(o)}" for g, o in groups(root).items()]
+    lines += [
+        "",
+        "== Config ==",
+        "Override anything in the config (foo.bar=value); `exorun --cfg job` prints the composed config.",
+        "",
+        footer.rstrip(),
+    ]
+    return "\n".join(lines) + "\n"
+
+
+def _help_parts(config: Path) -> tuple[str, str]:
+    """hydra.help.header/footer, read as text (no YAML parser: this path imports nothing heavy)."""
+    text = config.read_text(encoding="utf-8")
+    return _block(text, "    header: |"), _block(text, "    footer: |")
+
+
+def _block(text: str, marker: str) -> str:
+    lines = text.splitlines()
+    try:
+        start = next(i for i, line in enumerate(lines) if line.rstrip() == marker)
+    except StopIteration:
+        return "exorun"
+    out = []
+    for line in lines[start + 1 :]:
+        if line.strip() and not line.startswith(" " * 6):
+            break
+        out.append(line[6:])
+    return "\n".join(out).strip("\n")
+
+
+def unknown_choice(argv: list[str], root: Path) -> str | None:
+    """One paragraph for `group=option` naming an option the group does not have, else None.
+    Only plain overrides of a known group are judged; anything else is left to Hydra."""
+    if any(a.lstrip("+~").startswith("hydra.searchpath") for a in argv):
+        return None  # another config folder may add options: Hydra, which reads it, decides
+    known = groups(root)
+    for arg in argv:
+        if arg.startswith("-") or "=" not in arg:
+            continue
+        key, _, value = arg.partition("=")
+        group = key.lstrip("+~")
+        if group not in known or not value or value.startswith(("${", "/")) or "," in value or "(" in value:
+            continue
+        if value in ("null", "None", "~") or value.endswith((".yaml", ".yml")) or "/" in value:
+            continue  # `protocol=null`, `protocol=path.yaml`: the full path of checks decides
+        if value not in known[group]:
+            return (
+                f"`{group}={value}`: {group}/ has no option {value!r}; choose one of: {', '.join(known[group])} "
+                "(`exorun --help` lists every group)."
+            )
+    return None
+
+
+NON_FINITE = {
+    "nan",
+    "+nan",
+    "-nan",
+    "inf",
+    "+inf",
+    "-inf",
+    "infinity",
+    "+infinity",
+    "-infinity",
+    ".nan",
+    ".inf",
+    "-.inf",
+}
+
+
+def non_finite(argv: list[str]) -> str | None:
+    """`key=nan` / `key=inf`: never a valid setting anywhere in exorun's config."""
+    for arg in argv:
+        key, sep, value = arg.partition("=")
+        if sep and not arg.startswith("-") and value.strip().lower() in NON_FINITE:
+            return f"`{key.lstrip('+~')}` = {value}: NaN and infinity are never valid settings; give a finite number."
+    return None
+
+
+def main() -> None:
+    argv = sys.argv[1:]
+    root = conf_dir()
+    if argv in (["--help"], ["-h"]):
+        sys.stdout.write(help_text(root))
+        return
+    problem = non_finite(argv) or (unknown_choice(argv, root) if root.is_dir() else None)
+    if problem is not None:
+        sys.stderr.write(f"exorun: ConfigError: {problem}\n")
+        sys.exit(2)
+    from exorun.app.cli import main as full
+
+    full()
+
+
+if __name__ == "__main__":
+    main()
