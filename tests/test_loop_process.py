@@ -133,7 +133,7 @@ def test_a_killed_session_leaves_zero_torque_and_disabled_motors(tmp_path, realt
     loop_pid = int(pid)
     assert torch_loaded == "False"  # the session process never imports torch (2 s); the loop reads weights without it
     time.sleep(0.3)
-    killed_at = time.monotonic()
+    killed_at = time.time()  # the log's times are Unix time (paced by the loop's monotonic clock)
     proc.kill()
     proc.wait(10)
     assert _wait_gone(loop_pid), "the loop process outlived its session"
@@ -144,7 +144,7 @@ def test_a_killed_session_leaves_zero_torque_and_disabled_motors(tmp_path, realt
     assert max(abs(t) for _, _, t in torques) > 0.5  # assistance was flowing before the kill
     last_nonzero = max(t for t, _, tau in torques if abs(tau) > 0.02)
     assert all(abs(tau) <= 0.02 for t, _, tau in torques if t > last_nonzero)  # zero from then on
-    if realtime:  # the log's clock is the loop's monotonic clock: the kill's time is comparable
+    if realtime:  # the log's clock is the wall clock, advanced by the loop's: the kill's time is comparable
         watchdog_s, fade_s = 0.05, 0.05
         assert last_nonzero - killed_at <= watchdog_s + fade_s
         assert exits[-1][0] - killed_at <= watchdog_s + fade_s + 0.05

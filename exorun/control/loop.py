@@ -159,6 +159,9 @@ class ControlLoop:
         self.faulted: str | None = None
         self.last_reply_s = 0.0
         self.last_imu_s = 0.0
+        # The time of the exchange under way (a tick's or a fade step's): an accelerated clock
+        # is only this, and the device stamps the exchange's CAN frames on it.
+        self.tick_s = 0.0
         self.capture: list[np.ndarray] | None = None  # pelvis samples, only while one is requested
 
     def tick(self, now_s: float) -> None:
@@ -186,6 +189,7 @@ class ControlLoop:
         self.stats.compute_s.append(time.perf_counter() - t0)
 
     def _command(self, torque: np.ndarray, now_s: float) -> None:
+        self.tick_s = now_s
         try:
             sent = self.motors.send_torques({"right": float(torque[0]), "left": float(torque[1])})
         except (CommandOutOfEnvelope, CanLogFailed, ValueError) as exc:  # fault, command zero at once

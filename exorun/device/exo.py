@@ -23,7 +23,7 @@ import numpy as np
 from exorun.control.loop import AssistController, ControlLoop
 from exorun.errors import DeviceFault
 from exorun.hardware.imu import ImuReader
-from exorun.hardware.motor import MotorPair
+from exorun.hardware.motor import WIRE_FRAME_S, MotorPair
 from exorun.safety import HARD_TORQUE_LIMIT_NM, check_envelope, clamp_params
 from exorun.types import ImuWindow, Params
 
@@ -73,7 +73,14 @@ class ExoDevice:
         self.params = Params(0.0, 0.0)
         self.enabled = False
         self.loop = ControlLoop(controller, motors, imu.read, rate_hz, before_collect=before_collect)
-        motors.clock = lambda: self.now_s if not realtime else self.loop.clock()
+        # The CAN log's clock. Real time: the loop's monotonic clock, read as each frame goes
+        # out. Accelerated: the exchange's simulated time, so a log's frames are a loop period
+        # apart (`now_s` only moves between walks), their order on the wire kept (`frame_s`).
+        if realtime:
+            motors.clock, motors.frame_s = self.loop.clock, 0.0
+        else:
+            motors.clock, motors.frame_s = (lambda: self.loop.tick_s), WIRE_FRAME_S
+        motors.anchor_log_time()  # the log starts now, on the wall clock
 
     # -- lifecycle ------------------------------------------------------------------------
     def __enter__(self) -> ExoDevice:
@@ -197,7 +204,8 @@ class ExoDevice:
                 f"refusing a device checkpoint whose loop counted {counters[0]} ticks, more than its clock "
                 f"(t_s = {saved.t_s}) allows; torque stays at zero"
             )
-        self.now_s = saved.t_s
+        self.now_s = self.loop.tick_s = saved.t_s
+        self.motors.anchor_log_time(saved.t_s)  # this process's log goes on from its own start, not t_s later
         self.params = saved.params
         ramp = self.controller.ramp
         ramp.start = np.array([saved.ramp_start.scale_pct, saved.ramp_start.delay_s])

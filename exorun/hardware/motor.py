@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import can
@@ -28,6 +28,11 @@ from exorun.hardware.mit_codec import (
 
 # The device's own envelope, checked again here whatever the config said (defence in depth).
 from exorun.safety import HARD_TORQUE_LIMIT_NM, REPLY_TIMEOUT_RANGE_S, TEMPERATURE_CUTOFF_RANGE_C
+
+# The wire time of one 8-byte standard frame at the motors' 1 Mbit/s (111 bits, stuff bits aside).
+# An accelerated clock stands still within a tick: its frames are stamped this far apart, in the
+# order the bus carries them, so a CAN tool sees distinct times and a plausible bus load.
+WIRE_FRAME_S = 111e-6
 
 
 def check_motor_list(motors: Sequence[MotorSpec]) -> None:
@@ -100,7 +105,10 @@ class MotorPair:
         max_temperature_c: float = 80.0,
         listeners: Sequence[can.Listener] = (),
         torque_limit_nm: float = HARD_TORQUE_LIMIT_NM,
+        bus_stamps_rx: bool = False,
     ):
+        """`bus_stamps_rx`: the bus stamps the frames it receives with their true wall-clock
+        time (socketcan: the kernel's receive time), which the log then keeps."""
         check_device_limits(ranges, torque_limit_nm, max_temperature_c, reply_timeout_s)
         check_motor_list(motors)
         self.bus = bus
@@ -111,14 +119,38 @@ class MotorPair:
         self.torque_limit_nm = torque_limit_nm
         self.listeners = list(listeners)  # e.g. a python-can logger writing the session's CAN log
         self.last: dict[int, Reply] = {}
-        self.clock = time.monotonic
+        # Frames are stamped on the device's clock (seconds), read once per frame, as wall-clock
+        # time: CAN tools read a log's times as Unix time (BLF's and ASC's start date is the first
+        # frame's). The device sets the clock, `frame_s` (WIRE_FRAME_S on an accelerated clock)
+        # and `anchor_log_time`.
+        self.clock: Callable[[], float] = time.monotonic
+        self.frame_s = 0.0
+        self.bus_stamps_rx = bus_stamps_rx
+        self._next_stamp_s = 0.0  # the earliest time the next frame can have (the wire is busy until then)
+        self._wall_offset_s = 0.0
+        self.anchor_log_time()
         self._torque = TorqueCommands(ranges)  # torque-only frames with the constant fields encoded once
         self._step_nm = (ranges.t_max - ranges.t_min) / 4095
         self._ids = frozenset(m.motor_id for m in self.motors)
 
+    def anchor_log_time(self, now_s: float | None = None) -> None:
+        """From here on a frame at device time t is stamped (wall clock now) + (t − `now_s`), the
+        device's time now (default: its clock). Anchored again (a resume), the log never steps back."""
+        now = self.clock() if now_s is None else now_s
+        self._wall_offset_s = max(time.time(), self._next_stamp_s) - now
+
+    def _stamp(self) -> float:
+        """The log time of the next frame on the wire."""
+        t = self._wall_offset_s + self.clock()
+        if t < self._next_stamp_s:  # an accelerated clock: the tick's earlier frames are still on the wire
+            t = self._next_stamp_s
+        self._next_stamp_s = t + self.frame_s
+        return t
+
     def _send(self, motor_id: int, data: bytes) -> can.Message:
+        # is_rx=False: the log marks it sent (Tx), as CAN tools expect of the node that wrote it.
         msg = can.Message(
-            arbitration_id=motor_id, data=data, is_extended_id=False, timestamp=self.clock(), channel=0, is_rx=False
+            arbitration_id=motor_id, data=data, is_extended_id=False, timestamp=self._stamp(), channel=0, is_rx=False
         )
         self.bus.send(msg)
         return msg
@@ -198,7 +230,14 @@ class MotorPair:
                     raise MotorTimeout(sorted(wanted - got.keys()), timeout)
                 continue
             if self.listeners:
-                msg.channel, msg.timestamp = 0, self.clock()  # loggers want an int channel, our clock
+                msg.channel = 0  # loggers want an int channel
+                # socketcan stamped the frame when the kernel received it: the truest time there
+                # is, kept, never overwritten (it is the system clock's, which NTP may slew away
+                # from the sent frames' monotonic advance over a long session). Any other bus
+                # stamped it on a clock of its own (the rig: simulated time; python-can's virtual
+                # bus: wall time, not the tick's), so it gets the device's.
+                if not self.bus_stamps_rx:
+                    msg.timestamp = self._stamp()
                 received.append(msg)
             data = msg.data
             if len(data) != 8 or data[0] not in wanted:
