@@ -278,3 +278,35 @@ def test_per_participant_overrides_reach_only_their_runs():
         parse(_with("participants", {"profiles": ["p1"], "overrides": {"p9": ["session.trial_walk_s=4.0"]}}))
     with pytest.raises(ProtocolError, match="which the study itself decides"):
         parse(_with("participants", {"profiles": ["p1"], "overrides": {"p1": ["seed=3"]}}))
+
+
+def test_a_later_block_with_fewer_factors_continues_the_laps():
+    study = _with("conditions", {"framework": ["f1", "f3"], "model": ["rules", "nlp"]})
+    study["sessions"] = [
+        {"day": 1, "blocks": [{"framework": "$framework", "model": "$model", "laps": 2}]},
+        {"day": 2, "blocks": [{"framework": "$framework", "laps": 2}]},
+        {"day": 8, "blocks": [{"framework": "f3", "laps": 1}]},
+    ]
+    runs = [s for s in build_schedule(parse(study, cohort=2), 0, ["p1"]) if s.kind == "run" and s.participant == "c001"]
+    assert [(s.session, s.label, s.lap_offset) for s in runs] == [
+        (1, "f1", 0), (1, "f1", 0), (1, "f3", 0), (1, "f3", 0),  # both models of a framework: laps 1–2
+        (2, "f1", 2), (2, "f3", 2),  # day 2 goes on at lap 3
+        (3, "f3", 4),  # day 8's fixed F3 at lap 5
+    ]  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    ("path", "value", "where"),
+    [
+        ("sessions.1.blocks", [{"use": ["a"]}], "study.sessions[1].blocks[0].use"),
+        ("conditions", [{"Framework": "f1"}, {"Framework": "f3"}], "study.conditions[0].Framework"),
+        ("conditions", {"conditions": ["a", "b"]}, "study.conditions.conditions"),
+        ("dry_run", "maybe", "study.dry_run"),
+        ("sessions.1.name", {"a": 1}, "study.sessions[1].name"),
+        ("population", {"profiles": ["p1"], "scale_sd_pcnt": 9}, "study.population.scale_sd_pcnt"),
+    ],
+)
+def test_more_bad_protocols_name_their_key(path, value, where):
+    with pytest.raises(ProtocolError) as exc:
+        parse(_with(path, value))
+    assert f"`{where}`" in str(exc.value)

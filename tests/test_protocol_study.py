@@ -35,7 +35,7 @@ def _lines(path: Path) -> list[dict]:
 def _answers(study: Path) -> list[tuple]:
     return [
         (a["step"], a["questionnaire"], json.dumps(a["answers"], sort_keys=True))
-        for a in _lines(study / "questionnaires.jsonl")
+        for a in _lines(study / "answers.jsonl")
     ]
 
 
@@ -80,7 +80,7 @@ def test_the_two_day_example_runs_and_reports_by_session_and_lap(example):
 
 
 def test_the_example_saves_questionnaires_per_participant_and_block(example):
-    answers = _lines(example / "questionnaires.jsonl")
+    answers = _lines(example / "answers.jsonl")
     assert len(answers) == 2 * 2 * 2  # participants × sessions × frameworks
     assert {(a["participant"], a["session"], a["label"]) for a in answers} == {
         (p, s, f) for p in ("c001", "c002") for s in (1, 2) for f in ("f1", "f3")
@@ -180,12 +180,12 @@ def test_a_study_stopped_between_blocks_resumes_with_the_next_unfinished_one(exa
     subprocess.run(["cp", "-a", str(example), str(study)], check=True)
     # as if killed after session 2's first run of c002: its questionnaire, the last run, its questionnaire to do
     steps = _lines(study / "steps.jsonl")
-    answers = _lines(study / "questionnaires.jsonl")
+    answers = _lines(study / "answers.jsonl")
     last_run = sorted((study / "sessions").iterdir())[-1]
     subprocess.run(["rm", "-rf", str(last_run), str(study / "summary.json")], check=True)
     keep = max(s["index"] for s in steps) - 3
     (study / "steps.jsonl").write_text("".join(json.dumps(s) + "\n" for s in steps if s["index"] < keep))
-    (study / "questionnaires.jsonl").write_text("".join(json.dumps(a) + "\n" for a in answers if a["step"] < keep))
+    (study / "answers.jsonl").write_text("".join(json.dumps(a) + "\n" for a in answers if a["step"] < keep))
     # the study config moved with the copy: resume it from its new place
     _ok(_run(study.parent, f"resume={study}"))
     a, b = json.loads((study / "summary.json").read_text()), json.loads((example / "summary.json").read_text())
@@ -204,7 +204,7 @@ def test_the_pilot_in_the_protocol_language_runs_the_flat_pilots_sessions(tmp_pa
     _ok(_run(tmp_path, "protocol=pilot_flat", *quick, f"hydra.run.dir={flat}"))
     a, b = json.loads((new / "summary.json").read_text()), json.loads((flat / "summary.json").read_text())
     assert a["frameworks"] == b["frameworks"] and a["comparisons"] == b["comparisons"]
-    answers = _lines(new / "questionnaires.jsonl")
+    answers = _lines(new / "answers.jsonl")
     assert sorted({a["questionnaire"] for a in answers}) == ["nasa_tlx", "usability"]
     assert len(answers) == 3 * 3 + 3  # a NASA-TLX per framework, the usability survey at the end
     rests = [s for s in _lines(new / "steps.jsonl") if s["kind"] == "break"]
@@ -262,7 +262,7 @@ def test_a_study_of_real_participants_runs_one_session_per_invocation(tmp_path):
         t.send(answer)
     t.expect(r"Next: P08 · session 1 \(day 1\)")
     assert t.wait() == 0
-    answers = _lines(tmp_path / "study" / "questionnaires.jsonl")
+    answers = _lines(tmp_path / "study" / "answers.jsonl")
     assert len(answers) == 1 and answers[0]["respondent"] == "operator" and answers[0]["synthetic"] is False
     assert answers[0]["answers"]["physical_demand"] == 55
     assert len(_lines(tmp_path / "study" / "sessions" / "000_P07_s1b1_f3" / "interactions.jsonl")) == 1
@@ -278,5 +278,5 @@ def test_a_study_of_real_participants_runs_one_session_per_invocation(tmp_path):
         r.send(answer)
     r.expect(r"Next: P07 · session 2 \(day 2\)")
     assert r.wait() == 0
-    assert len(_lines(tmp_path / "study" / "questionnaires.jsonl")) == 2
+    assert len(_lines(tmp_path / "study" / "answers.jsonl")) == 2
     assert (data / "P07" / "calibration.json").exists()  # a real participant's data stays in the lab store

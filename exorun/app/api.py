@@ -146,8 +146,21 @@ def run_study(
         task = [a for a in args if not a.startswith("hydra.")]
         with DirLock(target, "run directory"):
             console = Console(quiet=not progress)
-            summary = run(cfg, target, Path.cwd(), task, console, progress, source=source, protocol_root=root)
+            file = Path(name) if root is not None else _shipped(name)
+            summary = run(
+                cfg, target, Path.cwd(), task, console, progress, source=source, protocol_root=root, protocol_file=file
+            )
     return StudyResult(target, summary)
+
+
+def _shipped(name: str) -> Path:
+    from exorun.app.config import SOURCE_CONF, conf_is_packaged
+
+    if conf_is_packaged():
+        import importlib.resources
+
+        return Path(str(importlib.resources.files("exorun.conf") / "protocol" / f"{name}.yaml"))
+    return SOURCE_CONF / "protocol" / f"{name}.yaml"
 
 
 def _fresh_dir(path: str | Path | None, name: str) -> Path:
@@ -181,11 +194,11 @@ def load_run(run_dir: str | Path) -> RunData:
 def load_study(study_dir: str | Path) -> StudyData:
     """A study directory as DataFrames: records of every session (plus its schedule position),
     the schedule (protocol-language studies) and the questionnaire answers."""
-    import json
-
     import pandas as pd
 
+    from exorun.app.protocol_study import ANSWERS_FILE, SCHEDULE_FILE
     from exorun.records.jsonl import read_json, read_jsonl
+    from exorun.records.validate import check_answer
 
     d = Path(study_dir)
     if not (d / "study.json").is_file() and not (d / "sessions").is_dir():
@@ -198,17 +211,28 @@ def load_study(study_dir: str | Path) -> StudyData:
         frame = run.records.assign(session_dir=session.name)
         rows.append(frame)
     records = pd.concat(rows, ignore_index=True) if rows else pd.DataFrame()
-    schedule = (
-        pd.DataFrame(json.loads((d / "schedule.json").read_text()))
-        if (d / "schedule.json").exists()
-        else pd.DataFrame()
-    )
-    answers = read_jsonl(d / "questionnaires.jsonl") if (d / "questionnaires.jsonl").exists() else []
+    schedule = pd.DataFrame(_schedule(d / SCHEDULE_FILE))
+    answers = read_jsonl(d / ANSWERS_FILE, check=check_answer)
     summary = read_json(d / "summary.json") if (d / "summary.json").exists() else None
     config = (
         OmegaConf.to_container(OmegaConf.load(d / "config.yaml"), resolve=False) if (d / "config.yaml").exists() else {}
     )
     return StudyData(d, config, summary, records, schedule, pd.json_normalize(answers))  # type: ignore[arg-type]
+
+
+def _schedule(path: Path) -> list[dict[str, Any]]:
+    """schedule.json's rows (a flat-form study has none), or CorruptFileError naming the file."""
+    import json
+
+    if not path.exists():
+        return []
+    try:
+        rows = json.loads(path.read_text(encoding="utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise CorruptFileError(f"{path} is not valid JSON ({exc}); the study wrote it when it began.") from None
+    if not isinstance(rows, list) or not all(isinstance(r, dict) for r in rows):
+        raise CorruptFileError(f"{path} is not a list of schedule rows.")
+    return rows
 
 
 def _flat(record: dict[str, Any]) -> dict[str, Any]:

@@ -5,7 +5,7 @@ The run blocks of the schedule are ordinary sessions: `exorun.app.study` runs th
 flat form's (`study.frameworks`), each in its own run directory under `sessions/`. What this
 module adds is kept in the study directory beside them: `schedule.json` (the whole schedule, as
 planned when the study began), `steps.jsonl` (one line per finished break or questionnaire step,
-so a resume skips it) and `questionnaires.jsonl` (the answers, one line per participant, block and
+so a resume skips it) and `answers.jsonl` (the questionnaire answers, one line per participant, block and
 questionnaire).
 """
 
@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from omegaconf import DictConfig, OmegaConf, open_dict
+from omegaconf.errors import OmegaConfBaseException
 from rich.console import Console
 from rich.table import Table
 
@@ -29,10 +30,11 @@ from exorun.protocol.schedule import Step, balance_note, build_schedule
 from exorun.protocol.spec import Protocol
 from exorun.records.interaction import Interaction
 from exorun.records.jsonl import JsonlWriter, read_jsonl
+from exorun.records.validate import check_answer, check_step
 
 SCHEDULE_FILE = "schedule.json"
 STEPS_FILE = "steps.jsonl"
-ANSWERS_FILE = "questionnaires.jsonl"
+ANSWERS_FILE = "answers.jsonl"
 # The population a cohort is drawn from when the protocol names none: the pilot's (docs/config.md).
 DEFAULT_POPULATION = {
     "profiles": ["p1", "p2", "p3"],
@@ -54,9 +56,17 @@ def is_protocol(study: Any) -> bool:
 def fill_defaults(cfg: DictConfig) -> None:
     """The keys a protocol may leave out, written into the study's config (so a resume plans
     from exactly what the study began with)."""
+    population = cfg.study.get("population")
+    if population is not None and not OmegaConf.is_dict(population):
+        raise ProtocolError("study.population", f"= {population!r} must be a mapping", "e.g. {profiles: [p1, p2]}.")
+    unknown = [k for k in (population or {}) if k not in DEFAULT_POPULATION]
+    if unknown:
+        raise ProtocolError(
+            f"study.population.{unknown[0]}", "is not a population key", f"Keys: {', '.join(DEFAULT_POPULATION)}."
+        )
     with open_dict(cfg):
-        if cfg.study.get("population") is None:
-            cfg.study.population = DEFAULT_POPULATION
+        # keys left out take the pilot's values (a lab may give only its profiles)
+        cfg.study.population = {**DEFAULT_POPULATION, **(OmegaConf.to_container(population) if population else {})}
         if cfg.study.get("bootstrap_resamples") is None:
             cfg.study.bootstrap_resamples = DEFAULT_RESAMPLES
 
@@ -66,7 +76,13 @@ def load_protocol(cfg: DictConfig, source: str, options: Callable[[str], Sequenc
     config.yaml), the key path and what is allowed."""
     from exorun.reports.study_summary import STATISTICS
 
-    study = OmegaConf.to_container(cfg.study, resolve=True)
+    try:
+        study = OmegaConf.to_container(cfg.study, resolve=True)
+    except OmegaConfBaseException as exc:  # `${…}` that does not resolve, anywhere under study:
+        first = " ".join(str(exc).split("\n")[0].split())
+        raise ProtocolError(
+            "study", f"holds a value that does not resolve ({first})", "Write plain values in a protocol."
+        ).in_file(source) from None
     assert isinstance(study, dict)
     cohort = None if cfg.get("cohort") is None else int(cfg.cohort)
     known = Known(options=options, metrics=tuple(STATISTICS), figures=FIGURE_NAMES)
@@ -83,17 +99,25 @@ def schedule_of(cfg: DictConfig, protocol: Protocol) -> list[Step]:
 
 def check_laps(steps: Sequence[Step], laps_of: dict[int, int]) -> list[Step]:
     """The schedule with each run's composed lap count and the study laps numbered from it
-    (a block without `laps`, or a command line's `track.laps=`, decides only when composed)."""
-    done: dict[tuple[str, str], int] = {}
+    (a block without `laps`, or a command line's `track.laps=`, decides only when composed), as
+    exorun.protocol.schedule numbers them: a block starts after every earlier lap of its condition."""
+    done: dict[str, dict[str, int]] = {}  # participant → label → laps so far
+    base: dict[str, dict[str, int]] = {}
+    group: dict[str, tuple[int, int, int]] = {}
     out = []
     for s in steps:
         if s.kind != "run":
             out.append(s)
             continue
+        mine = done.setdefault(s.participant, {})
+        here = (s.session, s.block, s.repetition)
+        if group.get(s.participant) != here:
+            group[s.participant] = here
+            base[s.participant] = dict(mine)
         laps = laps_of[s.index]
-        key = (s.participant, repr((s.condition, s.framework)))  # as exorun.protocol.schedule numbers them
-        out.append(dataclasses.replace(s, laps=laps, lap_offset=done.get(key, 0)))
-        done[key] = done.get(key, 0) + laps
+        offset = base[s.participant].get(s.label, 0)
+        mine[s.label] = max(mine.get(s.label, 0), offset + laps)
+        out.append(dataclasses.replace(s, laps=laps, lap_offset=offset))
     return out
 
 
@@ -158,6 +182,21 @@ def print_dry_run(console: Console, protocol: Protocol, steps: Sequence[Step]) -
         console.print(f"[yellow]note: {note}[/]", soft_wrap=True)
 
 
+def print_flat_dry_run(console: Console, name: str, plan: Sequence[Any], configs: Sequence[DictConfig]) -> None:
+    """The flat form's plan (`study.frameworks`): participant × day × framework, with seeds and laps."""
+    table = Table(title=f"schedule · study {name} · {len(plan)} sessions (flat form)", title_justify="left")
+    for col in ("#", "participant", "day", "framework", "seed", "laps"):
+        table.add_column(col, justify="left" if col in ("participant", "framework") else "right")
+    for p, c in zip(plan, configs, strict=True):
+        table.add_row(str(p.index + 1), p.participant, str(p.day), p.framework, str(p.seed), str(c.track.laps))
+    wide = Console(width=max(console.width, 110), file=console.file, highlight=False)
+    wide.print(table)
+    console.print(
+        f"dry run: {len(plan)} sessions, every session config composed and validated; nothing was run or written.",
+        soft_wrap=True,
+    )
+
+
 def schedule_record(steps: Sequence[Step]) -> list[dict[str, Any]]:
     """schedule.json's rows (the order rule's result, stored with the study)."""
     return [
@@ -189,24 +228,12 @@ def schedule_record(steps: Sequence[Step]) -> list[dict[str, Any]]:
 
 
 def finished_steps(study_dir: Path) -> set[int]:
-    return {int(line["index"]) for line in read_jsonl(study_dir / STEPS_FILE, check=_check_step)}
-
-
-def _check_step(line: dict[str, Any]) -> None:
-    if not isinstance(line.get("index"), int) or line.get("kind") not in ("break", "questionnaire"):
-        raise ValueError("a step line needs an integer `index` and `kind` break or questionnaire")
+    return {int(line["index"]) for line in read_jsonl(study_dir / STEPS_FILE, check=check_step)}
 
 
 def answered(study_dir: Path) -> set[tuple[int, str]]:
     """(step, questionnaire) already answered: a resume asks only the rest of a step."""
-    return {
-        (int(a["step"]), str(a["questionnaire"])) for a in read_jsonl(study_dir / ANSWERS_FILE, check=_check_answer)
-    }
-
-
-def _check_answer(line: dict[str, Any]) -> None:
-    if not isinstance(line.get("step"), int) or not isinstance(line.get("answers"), dict):
-        raise ValueError("an answer line needs an integer `step` and an `answers` mapping")
+    return {(int(a["step"]), str(a["questionnaire"])) for a in read_jsonl(study_dir / ANSWERS_FILE, check=check_answer)}
 
 
 def take_break(step: Step, human: bool, console: Console, ask: Callable[[str], str] = input) -> dict[str, Any]:

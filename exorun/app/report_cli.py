@@ -93,8 +93,12 @@ def _ope(args: argparse.Namespace, console: Console, err: Console) -> int:
 def _report(d: Path, console: Console, err: Console) -> int:
     if (d / "sessions").is_dir() and ((d / "oracle.jsonl").exists() or (d / "study.json").exists()):
         from exorun.app.study import recompute_study, study_table
+        from exorun.records.lock import DirLock
 
-        summary = recompute_study(d)
+        # The study directory's own lock: a study running (or resuming) there is not reported on
+        # half-way, and its summary.json is never written by two processes (LockHeld names the holder).
+        with DirLock(d, "run directory"):
+            summary = recompute_study(d)
         console.print(study_table(summary))
         console.print(f"report: {d / 'report.md'}", soft_wrap=True)
         return 0

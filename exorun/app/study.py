@@ -26,7 +26,6 @@ import hashlib
 import json
 import os
 import re
-import shutil
 from collections.abc import Sequence
 from dataclasses import dataclass
 from datetime import UTC, datetime
@@ -55,6 +54,7 @@ from exorun.app.protocol_study import (
     is_protocol,
     load_protocol,
     print_dry_run,
+    print_flat_dry_run,
     schedule_of,
     schedule_record,
     step_line,
@@ -64,13 +64,14 @@ from exorun.app.ui import progress_bar
 from exorun.errors import ConfigError, CorruptFileError, RecordError
 from exorun.metrics.intent import intent_agreement
 from exorun.metrics.labels import short
+from exorun.protocol.errors import ProtocolError
 from exorun.protocol.parse import condition_label
 from exorun.protocol.schedule import Step
 from exorun.protocol.spec import Protocol
 from exorun.records.interaction import Interaction
 from exorun.records.jsonl import JsonlWriter, corrupt_file_error, inspect_json, read_json, read_jsonl
 from exorun.records.lock import DirLock
-from exorun.records.validate import check_oracle, check_study, read_interactions
+from exorun.records.validate import check_answer, check_oracle, check_study, read_interactions
 from exorun.reports.figures import fig_comparison, fig_outcomes, fig_satisfaction, fig_settled
 from exorun.reports.protocol_summary import condition_differences, lap_map, protocol_section, questionnaire_summary
 from exorun.reports.report import render_report
@@ -93,7 +94,10 @@ FIGURES = (
 # What run_study writes first: the overrides it was given, so a resume composes the sessions
 # it has not run yet exactly as the original command line would have.
 STUDY_FILE = "study.json"
-PROTOCOL_COPY = ".protocol"  # a protocol given as a file: its copy, as a config group (protocol/<name>.yaml)
+# The study's own copy of its protocol file, as a config group (.protocol/protocol/_study.yaml): a
+# resume composes the sessions left from it, never from protocols/ as it is by then.
+PROTOCOL_COPY = ".protocol"
+PROTOCOL_COPY_NAME = "_study"
 ORDERS = ("declared", "counterbalanced")
 MAX_COHORT = 1000  # participants; each runs every framework in this one process: beyond, split the study
 MAX_DAYS = 30  # `study.days`: a month of visits; beyond, split the study
@@ -285,6 +289,7 @@ def run_study(
     show_progress: bool = True,
     source: str | None = None,
     protocol_root: Path | None = None,
+    protocol_file: Path | None = None,
 ) -> dict[str, Any]:
     """Run (or, with `cfg.resume` set, continue) the study in `study_dir`; its summary.
 
@@ -294,8 +299,11 @@ def run_study(
     run or written (the summary then says `dry_run`). A study of real participants stops after
     each of their sessions (`paused` in the summary): resume it when the next one comes.
     `protocol_root`: the search-path folder holding a protocol given as a file (`protocol=x.yaml`);
-    the study keeps a copy of it (`.protocol/`), which its resume composes from."""
-    validate_study(cfg)
+    `protocol_file`: the protocol's YAML file, which the study copies (`.protocol/`) for its resume."""
+    try:
+        validate_study(cfg)
+    except ProtocolError as exc:
+        raise exc.in_file(source or str(study_dir / "config.yaml")) from None
     resuming = bool(cfg.get("resume"))
     dry_run = bool(cfg.study.get("dry_run")) and not resuming
     if resuming:
@@ -303,7 +311,9 @@ def run_study(
         if finished is not None:  # nothing left to do: change nothing, report it again
             return finished
         check_study_config(study_dir)
-        overrides = [o for o in stored_overrides(study_dir) if _key(o) not in NOT_RESUMED]
+        overrides = _with_protocol_copy(
+            study_dir, [o for o in stored_overrides(study_dir) if _key(o) not in NOT_RESUMED]
+        )
     else:
         if (study_dir / STUDY_FILE).exists():
             raise ConfigError(f"{study_dir} already holds a study: continue it with `exorun resume={study_dir}`.")
@@ -313,20 +323,22 @@ def run_study(
     if is_protocol(study):
         protocol = load_protocol(cfg, source or str(study_dir / "config.yaml"), _group_options)
     base = [o for o in overrides if _key(o) not in ("user", "framework", "seed")]
-    if protocol_root is not None:  # compose from the file where it is now; resumes from the study's copy
+    if protocol_root is not None:  # compose from the file where it is now; a resume composes from the copy
         base.append(f"hydra.searchpath=[file://{protocol_root}]")
-        overrides = [*overrides, f"hydra.searchpath=[file://{study_dir / PROTOCOL_COPY}]"]
     # A block that names no framework runs the command line's (or the config's default).
     framework = next((o.partition("=")[2] for o in overrides if _key(o) == "framework"), None)
     steps, plan = _plan(cfg, protocol, framework)
     # Compose and validate every session before any runs: a bad value fails the whole study up front.
-    configs = [session_config(base, p, cfg, study_dir) for p in plan]
+    paths = {s.index: s.path for s in steps or ()}
+    configs = [_session_config(base, p, cfg, study_dir, paths.get(p.step), source) for p in plan]
     if steps is not None:
         steps, plan = _with_composed(steps, plan, configs)
     if dry_run:
-        assert protocol is not None and steps is not None
-        print_dry_run(console, protocol, steps)
-        return {"dry_run": True, "study": {"name": str(study.name), "steps": len(steps), "sessions": len(plan)}}
+        if protocol is not None and steps is not None:
+            print_dry_run(console, protocol, steps)
+        else:
+            print_flat_dry_run(console, str(study.name), plan, configs)
+        return {"dry_run": True, "study": {"name": str(study.name), "steps": len(steps or plan), "sessions": len(plan)}}
     if resuming:  # a session that started runs on from the config it started with
         _check_no_strays(study_dir, plan)
         configs = [
@@ -335,12 +347,13 @@ def run_study(
         ]
     else:
         study_dir.mkdir(parents=True, exist_ok=True)
-        if protocol_root is not None:
-            shutil.copytree(protocol_root, study_dir / PROTOCOL_COPY, symlinks=False)
+        copied = _copy_protocol(study_dir, protocol_file)
         OmegaConf.save(cfg, study_dir / "config.yaml", resolve=True)
         # A resume runs under config.yaml: its hash lets the resume refuse one edited since (check_study_config).
         digest = _sha256(study_dir / "config.yaml")
         meta = {"overrides": overrides, "sessions": len(plan), "created": _now(), "config_sha256": digest}
+        if copied:
+            meta["protocol_copy"] = f"{PROTOCOL_COPY}/protocol/{PROTOCOL_COPY_NAME}.yaml"
         if steps is not None:
             _write_atomic(study_dir / SCHEDULE_FILE, json.dumps(schedule_record(steps), indent=1))
         _write_atomic(study_dir / STUDY_FILE, meta)
@@ -406,6 +419,49 @@ def run_study(
     summary = write_study_outputs(study_dir, cfg, records, plan, configs, protocol, steps)
     parent.finish("FINISHED", summary=summary)
     return summary
+
+
+def _session_config(
+    base: Sequence[str], planned: PlannedSession, cfg: DictConfig, study_dir: Path, path: str | None, source: str | None
+) -> DictConfig:
+    """session_config, a protocol run's failure naming the file and the block it came from."""
+    try:
+        return session_config(base, planned, cfg, study_dir)
+    except ConfigError as exc:
+        if path is None:
+            raise
+        where = f"{source}: " if source else ""
+        raise ConfigError(
+            f"{where}`{path}` ({planned.participant} · {planned.condition}, session run {planned.index + 1}): {exc}"
+        ) from None
+
+
+def _copy_protocol(study_dir: Path, protocol_file: Path | None) -> bool:
+    """The protocol file, copied into the study (with the package line Hydra needs at the top)."""
+    if protocol_file is None or not protocol_file.is_file():
+        return False
+    text = protocol_file.read_text(encoding="utf-8")
+    if "@package _global_" not in text.split("\n", 1)[0]:
+        text = "# @package _global_\n" + text
+    target = study_dir / PROTOCOL_COPY / "protocol" / f"{PROTOCOL_COPY_NAME}.yaml"
+    target.parent.mkdir(parents=True, exist_ok=True)
+    target.write_text(text, encoding="utf-8")
+    return True
+
+
+def _with_protocol_copy(study_dir: Path, overrides: list[str]) -> list[str]:
+    """A resume's overrides: the study's copy of its protocol in place of `protocol=<name>` (a study
+    from before the copy, or without one, composes from protocols/ as it is)."""
+    path = study_dir / STUDY_FILE
+    copy = read_json(path, check=check_study).get("protocol_copy") if path.exists() else None
+    if not copy or not (study_dir / copy).is_file():
+        return overrides
+    kept = [o for o in overrides if _key(o) not in ("protocol", "hydra.searchpath")]
+    return [
+        *kept,
+        f"protocol={PROTOCOL_COPY_NAME}",
+        f"hydra.searchpath=[file://{(study_dir / PROTOCOL_COPY).resolve()}]",
+    ]
 
 
 def _plan(
@@ -678,7 +734,7 @@ def _protocol_summary(
         comparisons.update(
             condition_differences(rows, control, [cond], laps, protocol.analysis.metrics, resamples, seed)
         )
-    answers = read_jsonl(study_dir / ANSWERS_FILE)
+    answers = read_jsonl(study_dir / ANSWERS_FILE, check=check_answer)
     laps_of = lap_map(runs)
     breakdowns = {}
     for part in ("session", "day"):
@@ -824,6 +880,15 @@ def recompute_study(study_dir: Path) -> dict[str, Any]:
         configs.append(load_session_config(run_dir, planned))
     if steps is not None:
         steps, plan = _with_composed(steps, plan, configs)
+        done = finished_steps(study_dir)
+        missing = [s for s in steps if s.kind != "run" and s.index not in done]
+        if missing:
+            first = missing[0]
+            raise RecordError(
+                f"{study_dir / STEPS_FILE} lacks step {first.index + 1} ({first.kind}, {first.participant}) and "
+                f"{len(missing) - 1} more: the study did not finish, so it has no report yet. Finish it with "
+                f"`exorun resume={study_dir}` (it asks what is left and writes the report)."
+            )
     records: list[Interaction] = []
     for planned in plan:
         run_dir = _session_dir(study_dir, planned)

@@ -55,6 +55,7 @@ STUDY_KEYS = (
     "dry_run",
 )
 LAUNCHERS = ("joblib", "submitit")
+POPULATION_KEYS = ("profiles", "scale_sd_pct", "delay_sd_s", "tilt_sd_deg", "weight_cv")
 SUBMITIT_KEYS = ("kind", "cluster", "timeout_min", "partition")
 RUN_KEYS = (
     "name",
@@ -90,6 +91,10 @@ def parse_protocol(study: Mapping[str, Any], known: Known, cohort: int | None = 
         raise ProtocolError(
             "study.name", f"= {name!r} is not a study name", "Use 1–64 letters, digits, `_`, `-` or `.`."
         )
+    if "population" in study and study["population"] is not None:
+        _keys(study["population"], "study.population", POPULATION_KEYS)
+    if not isinstance(study.get("dry_run", False), bool):
+        raise ProtocolError("study.dry_run", f"= {study['dry_run']!r} must be true or false", "")
     participants = _participants(study.get("participants"), known, cohort)
     factors, conditions = _conditions(study.get("conditions"))
     order = _order(study.get("order"), factors, conditions)
@@ -300,8 +305,7 @@ def _conditions(value: Any) -> tuple[tuple[str, ...], tuple[tuple[tuple[str, str
         factors = tuple(str(f) for f in value)
         levels = []
         for f in factors:
-            if not FACTOR.fullmatch(f):
-                raise ProtocolError(f"{path}.{f}", "is not a factor name", "Use lower-case letters, digits and _.")
+            _factor_name(f, f"{path}.{f}")
             levels.append(tuple(_scalar(v, f"{path}.{f}") for v in _levels(value[f], f"{path}.{f}")))
         return factors, tuple(tuple(zip(factors, combo, strict=True)) for combo in product(*levels))
     if isinstance(value, Sequence) and not isinstance(value, str) and value:
@@ -313,11 +317,22 @@ def _conditions(value: Any) -> tuple[tuple[str, ...], tuple[tuple[tuple[str, str
                 raise ProtocolError(
                     f"{path}[{i}]", f"has the factors {list(row)}", f"Every row names {list(value[0])}."
                 )
+            for k in row:
+                _factor_name(str(k), f"{path}[{i}].{k}")
             rows.append(tuple((str(k), _scalar(v, f"{path}[{i}].{k}")) for k, v in row.items()))
         if len(set(rows)) != len(rows):
             raise ProtocolError(path, "lists a row twice", "Use study.repetitions to run conditions more than once.")
         return tuple(k for k, _ in rows[0]), tuple(rows)
     raise ProtocolError(path, f"= {value!r} is not a conditions table", "Give {factor: [levels]} or a list of rows.")
+
+
+def _factor_name(name: str, path: str) -> None:
+    if not FACTOR.fullmatch(name) or name == "conditions":
+        raise ProtocolError(
+            path,
+            "is not a factor name",
+            "Use lower-case letters, digits and _ (not `conditions`, which study.order uses for a whole table).",
+        )
 
 
 def _levels(value: Any, path: str) -> Sequence[Any]:
@@ -407,6 +422,8 @@ def _sessions(
         if day < last_day:
             raise ProtocolError(f"{where}.day", f"= {day} comes before day {last_day}", "List sessions in day order.")
         last_day = day
+        if s.get("name") is not None and not isinstance(s.get("name"), str):
+            raise ProtocolError(f"{where}.name", f"= {s['name']!r} must be text", "")
         blocks_in = s.get("blocks")
         if not isinstance(blocks_in, Sequence) or isinstance(blocks_in, str) or not blocks_in:
             raise ProtocolError(f"{where}.blocks", "must be a non-empty list of blocks", "")
@@ -442,6 +459,8 @@ def _expand_use(block: Any, templates: Mapping[str, Any], path: str, seen: tuple
     if "use" not in block:
         return block
     name = block["use"]
+    if not isinstance(name, str):
+        raise ProtocolError(f"{path}.use", f"= {name!r} must name one template", "e.g. use: day_run.")
     if name in seen:
         chain = " → ".join((*seen, name))
         raise ProtocolError(path, f"uses the templates in a cycle ({chain})", "A template may not use itself.")

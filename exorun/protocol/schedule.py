@@ -45,6 +45,7 @@ class Step:
     break_s: float | None = None
     until_operator: bool = False
     repetition: int = 0
+    path: str = ""  # the declared block's key path in the protocol file (for messages)
     about: tuple[int, ...] = field(default=(), compare=False)  # questionnaire: the run steps it asks about
 
     @property
@@ -137,7 +138,13 @@ def _participant_steps(protocol: Protocol, seed: int, i: int, pid: str, profile:
         session_runs: list[int] = []
         for b_no, block in enumerate(session.blocks, start=1):
             common = dict(
-                participant=pid, profile=profile, participant_index=i, session=s_no, day=session.day, block=b_no
+                participant=pid,
+                profile=profile,
+                participant_index=i,
+                session=s_no,
+                day=session.day,
+                block=b_no,
+                path=block.path,
             )
             if block.kind == "calibrate":
                 calibrate_next = True
@@ -154,10 +161,13 @@ def _participant_steps(protocol: Protocol, seed: int, i: int, pid: str, profile:
                 for rep in range(protocol.repetitions)
                 for condition in _block_conditions(protocol, block, i, seed, rep)
             ]
+            base: dict[str, int] = {}
             for k, (rep, condition) in enumerate(expanded):
+                if k == 0 or rep != expanded[k - 1][0]:  # a block (repetition) starts after every earlier lap
+                    base = dict(laps_done)
                 if k and block.rest_s:
                     steps.append(Step(0, "break", **common, break_s=block.rest_s))
-                run = _run_step(protocol, block, condition, common, extra, calibrate_next, rep, laps_done)
+                run = _run_step(protocol, block, condition, common, extra, calibrate_next, rep, base, laps_done)
                 calibrate_next = False
                 # paired: every condition of participant i meets the same random person (seed + i);
                 # a repetition is another meeting. independent: every run a seed of its own.
@@ -201,6 +211,7 @@ def _run_step(
     extra: tuple[str, ...],
     calibrate: bool,
     rep: int,
+    base: dict[str, int],
     laps_done: dict[str, int],
 ) -> Step:
     levels = dict(condition)
@@ -222,11 +233,11 @@ def _run_step(
     overrides += extra
     compare = protocol.analysis.compare
     label = condition_label(condition, compare) if compare and condition else (framework or "run")
-    # Laps run on per condition (all its factors) and framework: a crossed design's levels each
-    # start at lap 1, so a compared label pools the same lap of each (its marginal).
-    key = repr((condition, framework))
-    offset = laps_done.get(key, 0)
-    laps_done[key] = offset + (laps or 0)
+    # A compared condition's laps run on across blocks and sessions: this block's start after the
+    # last lap any earlier block gave it. Within a block, the levels of factors not compared (a
+    # crossed design's model × framework) all start there, so a lap pools the same lap of each.
+    offset = base.get(label, 0)
+    laps_done[label] = max(laps_done.get(label, 0), offset + (laps or 0))
     return Step(
         0,
         "run",

@@ -7,6 +7,7 @@ stay cheap. The ranges are the documented ones (docs/records.md).
 
 from __future__ import annotations
 
+import math
 import re
 from pathlib import Path
 from typing import Any
@@ -388,6 +389,45 @@ def _check_utterance_oracle(line: dict[str, Any]) -> list[Problem]:
     return [*problems, *_intent_problems(line, "intended")]
 
 
+def _index(value: Any) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool) and value >= 0
+
+
+def check_step(line: dict[str, Any]) -> list[Problem]:
+    """A study's steps.jsonl line: a finished break or questionnaire step of its schedule."""
+    problems = []
+    if not _index(line.get("index")):
+        problems.append(Problem("index", f"{line.get('index')!r} is not a schedule position (a whole number >= 0)"))
+    if line.get("kind") not in ("break", "questionnaire"):
+        problems.append(Problem("kind", f"{line.get('kind')!r} is not break or questionnaire"))
+    if not isinstance(line.get("participant"), str) or not line.get("participant"):
+        problems.append(Problem("participant", f"{line.get('participant')!r} is not a participant id"))
+    return problems
+
+
+def check_answer(line: dict[str, Any]) -> list[Problem]:
+    """A study's answers.jsonl line: one questionnaire answered after a block."""
+    problems = []
+    if not _index(line.get("step")):
+        problems.append(Problem("step", f"{line.get('step')!r} is not a schedule position (a whole number >= 0)"))
+    for key in ("questionnaire", "participant"):
+        if not isinstance(line.get(key), str) or not line.get(key):
+            problems.append(Problem(key, f"{line.get(key)!r} is not a name"))
+    answers = line.get("answers")
+    if not isinstance(answers, dict):
+        problems.append(Problem("answers", "is not a mapping of item → answer"))
+    else:
+        for item, value in answers.items():
+            numeric = isinstance(value, int | float) and not isinstance(value, bool)
+            if not (isinstance(value, str) or (numeric and math.isfinite(value))):
+                problems.append(Problem(f"answers/{item}", f"{value!r} is not an answer (a number or text)"))
+    score = line.get("score")
+    finite = isinstance(score, int | float) and not isinstance(score, bool) and math.isfinite(score)
+    if score is not None and not finite:
+        problems.append(Problem("score", f"{score!r} is not a finite number or null"))
+    return problems
+
+
 # Every file exorun writes and may read back, by name, with its check (None: any JSON object).
 JSONL_CHECKS: dict[str, Check | None] = {
     "interactions.jsonl": check_record,
@@ -398,6 +438,8 @@ JSONL_CHECKS: dict[str, Check | None] = {
     "device.jsonl": check_device_checkpoint,
     "questionnaires.jsonl": check_questionnaire,
     "oracle.jsonl": check_oracle,
+    "steps.jsonl": check_step,  # a protocol study's finished breaks and questionnaires
+    "answers.jsonl": check_answer,  # a protocol study's questionnaire answers
 }
 JSON_CHECKS: dict[str, Check | None] = {
     "calibration.json": check_calibration,
