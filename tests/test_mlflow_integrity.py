@@ -20,7 +20,7 @@ from omegaconf import OmegaConf
 
 from exorun.records.jsonl import read_jsonl
 from exorun.tracking.manifest import KILL_AT_ENV, KILL_POINTS
-from exorun.tracking.mlflow_tracker import flatten, stuck_migration
+from exorun.tracking.mlflow_tracker import OVERRIDES_FILE, comparable_params, overridden_keys, stuck_migration
 from tests.conftest import exorun_cmd
 
 ITERATION_METRICS = ("likert", "reward", "scale_pct", "delay_s", "interpreter_latency_s")
@@ -109,19 +109,16 @@ def _snapshot(client: MlflowClient, run_id: str) -> tuple:
     return run.info.status, run.data.params, run.data.tags, history, stored
 
 
-def _assert_complete(client: MlflowClient, run_dir: Path, resumed: bool = False) -> str:
-    """The run `run_dir` logged holds everything its files say, each metric step once
-    (`resumed`: a resumed session's params say where it resumed from; config.yaml does not)."""
+def _assert_complete(client: MlflowClient, run_dir: Path) -> str:
+    """The run `run_dir` logged holds everything its files say, each metric step once (a resumed
+    session's params are those of config.yaml too: `resume` is not a param)."""
     run_id = (run_dir / "mlflow_run_id").read_text()
     run = client.get_run(run_id)
     records = read_jsonl(run_dir / "interactions.jsonl")
     summary = json.loads((run_dir / "summary.json").read_text())
     cfg = OmegaConf.to_container(OmegaConf.load(run_dir / "config.yaml"), resolve=True)
     assert run.info.status == "FINISHED"
-    expected = {k: v[:6000] for k, v in flatten(cfg).items()}
-    if resumed:
-        expected["resume"] = str(run_dir)
-    assert run.data.params == expected
+    assert run.data.params == comparable_params(cfg, overridden_keys(run_dir))
     assert run.data.params["bandit.scale_arms"] == "7"
     tags = run.data.tags
     assert tags["participant"] == cfg["user"]["id"] and tags["seed"] == str(cfg["seed"])
@@ -133,13 +130,16 @@ def _assert_complete(client: MlflowClient, run_dir: Path, resumed: bool = False)
         assert [m.step for m in history] == list(range(1, len(records) + 1)), key  # every step, once
     likert = sorted(client.get_metric_history(run_id, "likert"), key=lambda m: m.step)
     assert [m.value for m in likert] == [r["likert"] for r in records]
-    laps = {f"lap_{k}": float(v) for k, v in summary["laps"]["lap_1"].items() if v is not None}
-    assert laps
+    lap_1 = {k: float(v) for k, v in summary["laps"]["lap_1"].items() if v is not None}
+    # each lap's metric under `lap_<stat>` (step = lap) and under its own key `lap_1.<stat>`
+    laps = {**{f"lap_{k}": v for k, v in lap_1.items()}, **{f"lap_1.{k}": v for k, v in lap_1.items()}}
+    assert lap_1
     for key, value in laps.items():
         assert [(m.step, m.value) for m in client.get_metric_history(run_id, key)] == [(1, value)], key
     assert set(run.data.metrics) == {*ITERATION_METRICS, *laps}
     sizes = _artifacts(client, run_id)
-    assert {name: sizes.get(name) for name in ARTIFACTS} == {n: (run_dir / n).stat().st_size for n in ARTIFACTS}
+    names = [*ARTIFACTS, *[OVERRIDES_FILE] * (run_dir / OVERRIDES_FILE).is_file()]
+    assert {name: sizes.get(name) for name in names} == {n: (run_dir / n).stat().st_size for n in names}
     done = json.loads((run_dir / "mlflow_sync.json").read_text())
     assert (done["run_id"], done["status"], done["iterations"]) == (run_id, "FINISHED", len(records))
     return run_id
@@ -246,11 +246,10 @@ def test_a_session_killed_after_create_run_is_repaired_by_its_resume(tmp_path):
     assert not partial.data.params and not (run_dir / "mlflow_sync.json").exists()
 
     # Killed after the session had finished (its summary written), the resume completes the run
-    # from its files as exorun-sync does; killed earlier, the resumed session logs it (params say so).
-    finished = (run_dir / "summary.json").exists()
+    # from its files as exorun-sync does; killed earlier, the resumed session logs it.
     resumed = _run(tmp_path, f"resume={run_dir}")
     assert resumed.returncode == 0, resumed.stderr
-    assert _assert_complete(client, run_dir, resumed=not finished) == partial.info.run_id and len(_runs(client)) == 1
+    assert _assert_complete(client, run_dir) == partial.info.run_id and len(_runs(client)) == 1
 
 
 def test_a_kill_before_the_run_id_is_written_finds_the_run_by_its_session_id(tmp_path):

@@ -366,7 +366,8 @@ def run_study(
     scored = {o["record_id"] for o in read_jsonl(study_dir / "oracle.jsonl", check=check_oracle)}
     done_steps = finished_steps(study_dir) if protocol is not None else set()
     parent = _parent_tracker(cfg, study_dir, launch_dir)
-    parent.start(f"study-{study.name}", resumed=resuming)
+    # The directory's name makes the id unique (two studies of one name), and stays on resume.
+    parent.start(f"study-{study.name}-{study_dir.name}", resumed=resuming)
     oracle = JsonlWriter(study_dir / "oracle.jsonl")
     step_log = JsonlWriter(study_dir / STEPS_FILE) if protocol is not None else None
     if protocol is not None and protocol.jobs > 1:
@@ -851,6 +852,8 @@ def _parent_tracker(cfg: DictConfig, study_dir: Path, launch_dir: Path) -> Any:
         return tracker
     tracker.tags = {"study": str(cfg.study.name), "seed": str(cfg.seed), "kind": "study"}
     tracker.artifacts = ("config.yaml", "summary.json", "report.md", "figures")
+    # The study config's default participant and framework describe no session of the study.
+    tracker.params = {k: v for k, v in tracker.params.items() if not k.startswith(("user.", "framework."))}
     assert isinstance(tracker, MlflowTracker)
     return tracker
 

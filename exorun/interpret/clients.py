@@ -42,6 +42,8 @@ class ChatReply:
     wall_s: float
     server_s: dict[str, float] = field(default_factory=dict)
     retries: int = 0
+    # Token counts the server reported: `prompt` (read), `completion` (generated).
+    tokens: dict[str, int] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -176,7 +178,8 @@ class OllamaChat(_HttpChat):
             for k in ("total_duration", "load_duration", "prompt_eval_duration", "eval_duration")
             if (seconds := _duration_s(body.get(k))) is not None
         }
-        return ChatReply(content, wall, server, retries)
+        tokens = _tokens(prompt=body.get("prompt_eval_count"), completion=body.get("eval_count"))
+        return ChatReply(content, wall, server, retries, tokens)
 
 
 class OpenAICompatChat(_HttpChat):
@@ -218,7 +221,20 @@ class OpenAICompatChat(_HttpChat):
             raise ServerUnavailable(f"openai_compat reply has no choices: {_short(json.dumps(body))}") from None
         if not isinstance(content, str):
             raise ServerUnavailable("openai_compat reply content is not text")
-        return ChatReply(content, wall, {}, retries)
+        # `usage` is the OpenAI field (vLLM, llama.cpp, Ollama's /v1); llama.cpp's server adds
+        # `timings` (ms), the counterpart of Ollama's prompt_eval/eval durations.
+        usage = body.get("usage") if isinstance(body.get("usage"), dict) else {}
+        timings = body.get("timings") if isinstance(body.get("timings"), dict) else {}
+        tokens = _tokens(
+            prompt=usage.get("prompt_tokens", timings.get("prompt_n")),
+            completion=usage.get("completion_tokens", timings.get("predicted_n")),
+        )
+        server = {
+            name: seconds
+            for name, key in (("prompt_eval_s", "prompt_ms"), ("eval_s", "predicted_ms"))
+            if (seconds := _duration_s(_ms_as_ns(timings.get(key)))) is not None
+        }
+        return ChatReply(content, wall, server, retries, tokens)
 
 
 def _ollama_message(m: Message) -> dict[str, Any]:
@@ -259,6 +275,22 @@ def _names(names: set[Any]) -> str:
 def _short(value: Any, limit: int = 200) -> str:
     text = str(value)
     return text if len(text) <= limit else text[:limit] + "…"
+
+
+def _ms_as_ns(ms: Any) -> Any:
+    """llama.cpp's milliseconds in Ollama's unit, for `_duration_s` to check (anything else as is)."""
+    if isinstance(ms, bool) or not isinstance(ms, int | float):
+        return ms
+    return ms * 1e6
+
+
+def _tokens(**counts: Any) -> dict[str, int]:
+    """The counts that are counts: a non-integer, negative or absurd one is the server's noise."""
+    return {
+        name: int(n)
+        for name, n in counts.items()
+        if isinstance(n, int) and not isinstance(n, bool) and 0 <= n <= 10_000_000
+    }
 
 
 def _duration_s(ns: Any) -> float | None:

@@ -113,6 +113,7 @@ class VlmInterpreter:
             "unsafe": [],
             "errors": [],
             "server_s": {},
+            "tokens": {},
         }
         image = None if request.frame is None else jpeg_base64(request.frame, self.image_max_side, self.jpeg_quality)
         t_img = time.perf_counter()
@@ -132,6 +133,8 @@ class VlmInterpreter:
             meta["retries"] = meta.get("retries", 0) + reply.retries
             for k, v in reply.server_s.items():
                 meta["server_s"][k] = meta["server_s"].get(k, 0.0) + v
+            for k, n in reply.tokens.items():  # summed over the ask and a re-ask, like server_s
+                meta["tokens"][k] = meta["tokens"].get(k, 0) + n
             meta["wall_s"] = meta.get("wall_s", 0.0) + reply.wall_s
             parsed, errors = parse_reply(reply.content, request.ask_values)
             if not errors and parsed is not None:

@@ -1,7 +1,8 @@
 """MLflow tracking: one run per session, batched so logging stays a small share of run time.
 
 The JSONL records are the source of truth; MLflow is a view of them. Iteration metrics are
-buffered and sent with `log_batch` at lap ends.
+buffered and sent with `log_batch` at lap ends. What a run holds (params, tags, metric names,
+a study's summary on its parent run) is docs/tracking.md; its names are stable.
 
 Integrity under concurrency and kills:
 
@@ -24,14 +25,17 @@ from __future__ import annotations
 
 import contextlib
 import fcntl
+import getpass
 import json
+import math
 import os
 import queue
+import re
 import subprocess
 import threading
 import time
 import warnings
-from collections.abc import Callable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Collection, Iterator, Mapping, Sequence
 from datetime import datetime
 from pathlib import Path
 from typing import Any
@@ -84,6 +88,90 @@ def flatten(cfg: Mapping[str, Any], prefix: str = "") -> dict[str, str]:
         else:
             out[name] = json.dumps(value) if isinstance(value, list | dict) else str(value)
     return out
+
+
+# Params are what a person compares across runs in `search_runs` or the UI; the whole config is
+# the run's config.yaml artifact. A flattened config value is a param unless
+#   - it is null: MLflow would show the string "None";
+#   - it is a list that holds mappings or lists (the track's tasks, the motor table, a protocol's
+#     schedule, questionnaire items), or any value longer than PARAM_MAX_CHARS once written
+#     (prompts, phrase banks, long lists) that the overrides did not set: a structure to read,
+#     not a column to compare;
+#   - its key ends in `_target_`: the settings class, which the `kind`/`name` beside it names;
+#   - it is under NOT_COMPARED: where the run is recorded or shown, never what it did;
+#   - it is under HIDDEN_PROFILE, a simulated participant's hidden profile (~45 numbers that
+#     `user.id` names), unless the run's Hydra overrides set that very key (a sweep over
+#     `user.perception.noise_sd` keeps its column).
+PARAM_MAX_CHARS = 64
+NOT_COMPARED = ("tracking", "store", "ui", "debug", "resume", "hydra")
+HIDDEN_PROFILE = ("user.body", "user.preferences", "user.perception", "user.speech", "user.description")
+OVERRIDES_FILE = ".hydra/overrides.yaml"
+
+
+def comparable_params(cfg: Mapping[str, Any], overridden: Collection[str] = ()) -> dict[str, str]:
+    """The params of a run of `cfg` (a plain container): see the rule above. `overridden`: the
+    keys the run's overrides set (`overridden_keys`)."""
+
+    def under(key: str, groups: Sequence[str]) -> bool:
+        return any(key == g or key.startswith(g + ".") for g in groups)
+
+    out = {}
+    for key, value in flatten(_without_structures(cfg)).items():
+        if value == "None" or (len(value) > PARAM_MAX_CHARS and key not in overridden):
+            continue
+        if key.endswith("_target_") or under(key, NOT_COMPARED):
+            continue
+        if under(key, HIDDEN_PROFILE) and key not in overridden:
+            continue
+        out[key] = value
+    return out
+
+
+def _without_structures(cfg: Mapping[str, Any]) -> dict[str, Any]:
+    """`cfg` without the lists that hold lists or mappings (its mappings are flattened)."""
+    out: dict[str, Any] = {}
+    for key, value in cfg.items():
+        if isinstance(value, Mapping):
+            out[key] = _without_structures(value)
+        elif isinstance(value, list) and any(isinstance(v, Mapping | list) for v in value):
+            continue
+        else:
+            out[key] = value
+    return out
+
+
+def overrides_file(run_dir: Path) -> Path | None:
+    """The Hydra overrides the run was launched with: its own `.hydra/overrides.yaml` (a session,
+    a sweep job, a study), else, for a study's session (`<study>/sessions/<name>`), the study's."""
+    for d in (run_dir, run_dir.parent.parent if run_dir.parent.name == "sessions" else None):
+        if d is not None and (d / OVERRIDES_FILE).is_file():
+            return d / OVERRIDES_FILE
+    return None
+
+
+def overridden_keys(run_dir: Path) -> frozenset[str]:
+    """The config keys `overrides.yaml` sets (`a.b=1`, `+a.b=1`, `~a.b`; a group choice such as
+    `user=p2` names no param). Unreadable or absent: none."""
+    path = overrides_file(run_dir)
+    if path is None:
+        return frozenset()
+    try:
+        lines = OmegaConf.load(path)
+    except Exception:  # a damaged overrides file costs some columns, never the run's logging
+        return frozenset()
+    if not OmegaConf.is_list(lines):
+        return frozenset()
+    return frozenset(str(o).lstrip("+~").split("=", 1)[0].split("@", 1)[0] for o in lines)
+
+
+def standard_tags(commit: str) -> dict[str, str]:
+    """MLflow's own tags, which its UI shows and `search_runs` filters on like those the fluent
+    API sets (`MlflowClient.create_run` sets none of them but `mlflow.runName`)."""
+    try:
+        user = getpass.getuser()
+    except (KeyError, OSError):  # no login name and no passwd entry (some containers)
+        user = "unknown"
+    return {"mlflow.source.git.commit": commit, "mlflow.user": user, "mlflow.source.name": "exorun"}
 
 
 def git_commit(*dirs: Path) -> str:
@@ -209,6 +297,77 @@ def iteration_metrics(record: Interaction, step: int) -> list[MetricRow]:
     ]
 
 
+def lap_metrics(lap: int, metrics: Mapping[str, Any], ts: int) -> list[MetricRow]:
+    """A finished lap's metrics twice: `lap_<stat>` with the lap as step (its history plots the
+    laps), and `lap_<n>.<stat>`, one key per lap, so `search_runs` has a column for every lap
+    and not only the latest value."""
+    rows = []
+    for key, value in metrics.items():
+        if (number := _number(value)) is not None:
+            rows += [(f"lap_{key}", number, ts, lap), (f"lap_{lap}.{key}", number, ts, lap)]
+    return rows
+
+
+def study_metrics(summary: Mapping[str, Any]) -> dict[str, float]:
+    """A study summary's numbers as a parent run's metrics (none for a session's summary):
+    `<condition>.<lap>.<stat>` (lap `lap_<n>` or `all`) with `.ci95_low`/`.ci95_high`;
+    `cmp.<name>.<stat>` for a flat study's last-lap-minus-first comparisons and
+    `cmp.<name>.<lap>.<stat>` for a protocol's condition differences, each with its CI and
+    `.p_value`. A null is left out. Every part of a name is MLflow-safe (`metric_part`)."""
+    out: dict[str, float] = {}
+    for condition, laps in (summary.get("frameworks") or {}).items():
+        for lap, stats in laps.items():
+            _statistics(out, f"{metric_part(condition)}.{metric_part(lap)}", stats)
+    for name, comparison in (summary.get("comparisons") or {}).items():
+        _comparison(out, f"cmp.{metric_part(name)}", comparison)
+    protocol = summary.get("protocol") or {}
+    for name, per_lap in (protocol.get("comparisons") or {}).items():
+        for lap, comparison in per_lap.items():
+            _comparison(out, f"cmp.{metric_part(name)}.{metric_part(lap)}", comparison)
+    return out
+
+
+def metric_part(name: object) -> str:
+    """One dot-separated part of a metric name: a protocol's condition label may hold `·`, spaces
+    or dots, which MLflow refuses or would read as more parts; each becomes `_`."""
+    return re.sub(r"[^A-Za-z0-9_-]", "_", str(name)) or "_"
+
+
+def _statistics(out: dict[str, float], prefix: str, stats: Mapping[str, Any]) -> None:
+    for stat, value in stats.items():
+        if stat == "ci95" and isinstance(value, Mapping):
+            for name, ci in value.items():
+                _ci(out, f"{prefix}.{metric_part(name)}", ci)
+        elif (number := _number(value)) is not None:
+            out[f"{prefix}.{metric_part(stat)}"] = number
+
+
+def _comparison(out: dict[str, float], prefix: str, comparison: Mapping[str, Any]) -> None:
+    for stat, entry in comparison.items():
+        if not isinstance(entry, Mapping):
+            continue
+        name = f"{prefix}.{metric_part(stat)}"
+        if (difference := _number(entry.get("difference"))) is not None:
+            out[name] = difference
+        _ci(out, name, entry.get("ci95"))
+        if (p := _number(entry.get("p_value"))) is not None:
+            out[f"{name}.p_value"] = p
+
+
+def _ci(out: dict[str, float], name: str, ci: Any) -> None:
+    if isinstance(ci, Sequence) and not isinstance(ci, str) and len(ci) == 2:
+        for bound, value in zip(("ci95_low", "ci95_high"), ci, strict=True):
+            if (number := _number(value)) is not None:
+                out[f"{name}.{bound}"] = number
+
+
+def _number(value: Any) -> float | None:
+    """A finite number as a float; None for a null, a flag, text or NaN (no comparable value)."""
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        return None
+    return float(value) if math.isfinite(value) else None
+
+
 class ParentRun:
     """A study's parent run as a worker process sees it: its id only (the parent itself, with its
     logging thread, stays in the study's process). Sessions log under it as children."""
@@ -251,7 +410,7 @@ class MlflowTracker:
         self.run_dir = run_dir
         self.tags = dict(tags)
         self.run_name = run_name
-        self.params = flatten(OmegaConf.to_container(cfg, resolve=True))  # type: ignore[arg-type]
+        self.params = comparable_params(OmegaConf.to_container(cfg, resolve=True), overridden_keys(run_dir))  # type: ignore[arg-type]
         self.parent = parent
         self.launch_dir = launch_dir
         self.artifacts = artifacts
@@ -284,10 +443,7 @@ class MlflowTracker:
         self._pending.extend(iteration_metrics(record, step))
 
     def log_lap(self, lap: int, metrics: Mapping[str, Any]) -> None:
-        ts = int(time.time() * 1000)
-        self._pending.extend(
-            (f"lap_{key}", float(value), ts, lap) for key, value in metrics.items() if value is not None
-        )
+        self._pending.extend(lap_metrics(lap, metrics, int(time.time() * 1000)))
         self._send_pending()
 
     def finish(
@@ -298,6 +454,9 @@ class MlflowTracker:
             # not have sent those laps: send every lap (what the run has is skipped).
             for key, metrics in summary.get("laps", {}).items():
                 self.log_lap(int(key.removeprefix("lap_")), metrics)
+        if summary is not None:  # a study's parent: its summary, one value each (step 0)
+            ts = int(time.time() * 1000)
+            self._pending.extend((key, value, ts, 0) for key, value in study_metrics(summary).items())
         self._send_pending()
         self._write_manifest(None, status)
         self._queue.put(lambda: self._finish(status))
@@ -366,6 +525,7 @@ class MlflowTracker:
         client = self._client_()  # first: it waits for the prefetching import
         tags = {**self.tags, "session_id": session_id}
         tags.setdefault("git_commit", git_commit(Path.cwd()))
+        tags.update(standard_tags(tags["git_commit"]))
         if self.parent is not None:
             self.parent.started.wait(120)
             if self.parent.run_id:
@@ -453,11 +613,14 @@ class MlflowTracker:
         # in size. A directory goes as a whole; its files that did not change are overwritten
         # with themselves.
         have = self._artifact_sizes(client) if self._have is not None else {}
-        for name in self.artifacts:
+        # The overrides go with every run that has them, whatever `artifacts` a caller set: with
+        # config.yaml they say how to launch the run again.
+        for name in dict.fromkeys((*self.artifacts, OVERRIDES_FILE)):
             path = self.run_dir / name
             if path.is_file():
-                if have.get(name) != path.stat().st_size:
-                    client.log_artifact(self.run_id, str(path))
+                if have.get(name) != path.stat().st_size:  # stored under the same relative path
+                    folder = Path(name).parent.as_posix()
+                    client.log_artifact(self.run_id, str(path), artifact_path=None if folder == "." else folder)
             elif path.is_dir():
                 files = (f for f in path.rglob("*") if f.is_file())
                 if any(have.get(f.relative_to(self.run_dir).as_posix()) != f.stat().st_size for f in files):
