@@ -20,6 +20,7 @@ import pytest
 from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
+from exorun.app.study import FIGURES
 from exorun.errors import ConfigError, CorruptFileError
 from exorun.records.jsonl import read_jsonl
 from exorun.records.validate import JSONL_CHECKS, check_oracle
@@ -74,7 +75,7 @@ def _assert_same_study(resumed: Path, reference: Path) -> None:
     ref_records = [r for s in _sessions(reference) for r in read_jsonl(s / "interactions.jsonl")]
     ref_regret = {o["record_id"]: o["regret"] for o in read_jsonl(reference / "oracle.jsonl")}
     assert [regret[r["record_id"]] for r in records] == [ref_regret[r["record_id"]] for r in ref_records]
-    assert (resumed / "report.md").is_file() and len(list((resumed / "figures").glob("*.png"))) == 4
+    assert (resumed / "report.md").is_file() and len(list((resumed / "figures").glob("*.png"))) == len(FIGURES)
 
 
 @pytest.fixture(scope="module")

@@ -45,7 +45,7 @@ DEFAULT_POPULATION = {
 }
 DEFAULT_RESAMPLES = 2000
 # What `study.analysis.figures` may choose, one per file of exorun.app.study.FIGURES.
-FIGURE_NAMES = ("satisfaction", "outcomes", "settled", "comparison")
+FIGURE_NAMES = ("satisfaction", "outcomes", "settled", "comparison", "trajectories", "regret", "convergence")
 
 
 def is_protocol(study: Any) -> bool:

@@ -72,7 +72,8 @@ from exorun.records.interaction import Interaction
 from exorun.records.jsonl import JsonlWriter, corrupt_file_error, inspect_json, read_json, read_jsonl
 from exorun.records.lock import DirLock
 from exorun.records.validate import check_answer, check_oracle, check_study, read_interactions
-from exorun.reports.figures import fig_comparison, fig_outcomes, fig_satisfaction, fig_settled
+from exorun.reports.figures import FIGURE_FILES, draw_study_figures, regret_by_interaction
+from exorun.reports.html import render_html
 from exorun.reports.protocol_summary import condition_differences, lap_map, protocol_section, questionnaire_summary
 from exorun.reports.report import render_report
 from exorun.reports.study_summary import EpisodeRow, episode_rows, summarize
@@ -84,12 +85,7 @@ from exorun.sim.population import draw_user
 from exorun.sim.rating import PerceptionSettings, stable_preference
 from exorun.types import Params, keyed_rng
 
-FIGURES = (
-    "fig5_1_satisfaction_recovery.png",
-    "fig5_2_episode_outcomes.png",
-    "fig5_3_settled_parameters.png",
-    "framework_comparison.png",
-)
+FIGURES = tuple(FIGURE_FILES[n] for n in FIGURE_NAMES)  # the PNGs; each has a PDF beside it
 
 # What run_study writes first: the overrides it was given, so a resume composes the sessions
 # it has not run yet exactly as the original command line would have.
@@ -660,15 +656,11 @@ def write_study_outputs(
     text = json.dumps(summary, indent=2)
     figures = study_dir / "figures"
     figures.mkdir(exist_ok=True)
-    if FIGURES[0] in chosen:
-        fig_satisfaction(summary, frameworks, laps, figures / FIGURES[0])
-    if FIGURES[1] in chosen:
-        fig_outcomes(summary, frameworks, laps, figures / FIGURES[1])
-    if FIGURES[2] in chosen:
-        settled_fw = "f3" if "f3" in frameworks else frameworks[-1]
-        fig_settled(rows, settled_fw, _optimum(plan, configs, settled_fw), figures / FIGURES[2])
-    if FIGURES[3] in chosen:
-        fig_comparison(summary, frameworks, figures / FIGURES[3])
+    optimum = {fw: _optimum(plan, configs, fw) for fw in frameworks}
+    written = draw_study_figures(
+        summary, rows, frameworks, laps, optimum, figures, chosen, regret_by_interaction(records, regret)
+    )
+    pngs = [f"figures/{f}" for f in written if f.endswith(".png")]
     meta = {
         "name": cfg.study.name,
         "track": cfg.track.name,
@@ -682,10 +674,13 @@ def write_study_outputs(
         meta.update(days=days, laps_per_day=int(cfg.track.laps))
     if protocol is not None:
         meta.update(participants=len(summary["participants"]), steps=len(steps or ()))
-    report = render_report(summary, meta, [f"figures/{f}" for f in chosen])
+    report = render_report(summary, meta, pngs)
     if protocol is not None:
         report += protocol_section(summary)
     (study_dir / "report.md").write_text(report)
+    # The same report as one HTML file (figures embedded: MLflow's artifact view follows no links).
+    images = {f: (study_dir / f).read_bytes() for f in pngs}
+    (study_dir / "report.html").write_text(render_html(report, [f"figures/{f}" for f in written], images))
     _write_atomic(study_dir / "summary.json", text)
     return summary
 
@@ -851,7 +846,7 @@ def _parent_tracker(cfg: DictConfig, study_dir: Path, launch_dir: Path) -> Any:
     if isinstance(tracker, NullTracker):
         return tracker
     tracker.tags = {"study": str(cfg.study.name), "seed": str(cfg.seed), "kind": "study"}
-    tracker.artifacts = ("config.yaml", "summary.json", "report.md", "figures")
+    tracker.artifacts = ("config.yaml", "summary.json", "report.md", "report.html", "figures")
     # The study config's default participant and framework describe no session of the study.
     tracker.params = {k: v for k, v in tracker.params.items() if not k.startswith(("user.", "framework."))}
     assert isinstance(tracker, MlflowTracker)
