@@ -17,6 +17,9 @@ defaults:
   - _self_
   # A study protocol (protocols/*.yaml) composes many sessions: `exorun protocol=pilot`.
   - protocol: null
+  # Third-party libraries log to the run's cli.log only; the console is exorun's (and Hydra's).
+  - override hydra/job_logging: exorun_console
+  - override hydra/hydra_logging: exorun_console
 
 seed: 0
 # Path of an earlier run directory to resume (see README "Resuming a killed session").
@@ -53,6 +56,13 @@ session:
     max_compression_ratio: 2.4  # above it the transcript repeats itself (a hallucination)
     tts: false                  # participant=human: also speak the question with espeak-ng (required then)
 
+# What an optimising sweeper (`exorun -m hydra/sweeper=optuna ...`, docs/sweeps.md) is given as each
+# job's result: one number of its summary. A basic sweep ignores it (each job keeps its summary.json).
+objective:
+  metric: lap_last.mean_terminal_likert  # <lap>.<metric>: lap_1 … lap_N, lap_last, (a study) all
+  direction: maximize                    # what is better; the optimiser's hydra.sweeper.direction must agree
+  condition: null                        # a study: whose numbers (one of its conditions, e.g. f3)
+
 ui:
   progress: true
 
@@ -69,6 +79,10 @@ hydra:
   output_subdir: ${exorun.hydra_subdir:${resume}}
   job:
     chdir: false
+    env_set:
+      # MLflow, imported inside a job, would give its loggers a console handler of their own:
+      # left alone, its lines reach the run's cli.log like every other library's.
+      MLFLOW_CONFIGURE_LOGGING: "false"
   callbacks:
     # Creates the MLflow experiment before parallel jobs start; prints the sweep summary.
     exorun_sweep:

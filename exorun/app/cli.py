@@ -22,9 +22,9 @@ from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 from rich.console import Console
 
-from exorun.app.config import SOURCE_CONF, conf_is_packaged, validate
+from exorun.app.config import SOURCE_CONF, Objective, check_objective, conf_is_packaged, validate
 from exorun.app.factory import build_components, session_spec
-from exorun.app.sweep import record_failed_job
+from exorun.app.sweep import TrialFailed, is_optimiser, objective_value, record_failed_job, trial_failed_message
 from exorun.app.ui import SessionProgress
 from exorun.errors import ConfigError, CorruptFileError, ExorunError
 from exorun.records.jsonl import read_json, read_jsonl
@@ -61,7 +61,8 @@ OmegaConf.register_new_resolver(
     "exorun.hydra_subdir", lambda resume: ".hydra-resume" if resume else ".hydra", replace=True
 )
 
-console = Console(stderr=False, highlight=False)
+# No source-path column in console.log lines: an operator reads the run, not ui.py:50.
+console = Console(stderr=False, highlight=False, log_path=False)
 err_console = Console(stderr=True, highlight=False, soft_wrap=True)
 
 
@@ -107,7 +108,8 @@ def run_session(cfg: DictConfig, run_dir: Path, launch_dir: Path, show_progress:
     spec = session_spec(cfg)
     total = spec.laps * len(spec.tasks)
     human = cfg.participant.kind == "human"
-    with SessionProgress(console, total, enabled=show_progress and not human) as progress:
+    tasks = [t.name for t in spec.tasks]
+    with SessionProgress(console, total, enabled=show_progress and not human, tasks=tasks) as progress:
         listeners = [progress, parts.participant] if human else [progress]
         faults = injected_faults(cfg.debug.sigkill_after_records)  # tests' kill-and-resume
         session = Session(spec, parts, run_dir, listeners=listeners, record_listeners=faults)
@@ -207,7 +209,7 @@ def _protocol_text(path: Path, value: str) -> str:
     except (OSError, UnicodeDecodeError, yaml.YAMLError) as exc:
         detail = " ".join(str(exc).split())
         raise ConfigError(f"`protocol={value}`: {path} is not readable YAML ({detail}). Fix the file.") from None
-    if not isinstance(data, dict) or "study" not in data:
+    if not isinstance(data, dict) or not isinstance(data.get("study"), dict):
         raise ConfigError(
             f"`protocol={value}`: {path} declares no `study:` mapping at its top level, so it is not a protocol "
             "(docs/protocols.md shows one)."
@@ -219,6 +221,20 @@ def _protocol_text(path: Path, value: str) -> str:
 
 # A protocol given as a file path: (the path its messages name, the search-path root that holds it).
 _protocol_file: tuple[str, Path] | None = None
+
+
+def protocol_file() -> Path | None:
+    """The YAML file of the protocol this invocation composed (a study copies it for its resume)."""
+    if _protocol_file:
+        return Path(_protocol_file[0])
+    choice = HydraConfig.get().runtime.choices.get("protocol")
+    if not choice:
+        return None
+    if conf_is_packaged():
+        import importlib.resources
+
+        return Path(str(importlib.resources.files("exorun.conf") / "protocol" / f"{choice}.yaml"))
+    return SOURCE_CONF / "protocol" / f"{choice}.yaml"
 
 
 def protocol_source() -> str | None:
@@ -396,12 +412,16 @@ def discard_fresh_dir(run_dir: Path, launch_dir: Path) -> None:
             parent = parent.parent
 
 
-def run_job(cfg: DictConfig) -> dict | None:
-    """One Hydra job: a session, a resumed session or a study; errors become one paragraph."""
+def run_job(cfg: DictConfig) -> dict | float | None:
+    """One Hydra job: a session, a resumed session or a study; errors become one paragraph.
+    Returns the summary (also in summary.json), or under an optimising sweeper the one number
+    it is given, `objective` read from that summary (docs/sweeps.md)."""
     global _job_started
     _job_started = True
     hc = HydraConfig.get()
     multirun = hc.mode == RunMode.MULTIRUN
+    goal: Objective | None = None
+    study: dict | None = None
     launch_dir = Path(hc.runtime.cwd)
     resume = bool(cfg.resume)
     run_dir = Path(str(cfg.resume)) if resume else Path(hc.runtime.output_dir)
@@ -423,10 +443,13 @@ def run_job(cfg: DictConfig) -> dict | None:
         else:
             lock.acquire()
             check_fresh_run_dir(run_dir)
+        if multirun and is_optimiser(hc.sweeper):  # checked before the first trial too (SweepCallback)
+            goal = check_objective(cfg)
         if cfg.get("study") is not None:
-            return _run_study(cfg, run_dir, launch_dir, list(hc.overrides.task), multirun)
-        progress = OmegaConf.select(cfg, "ui.progress") is True and not multirun  # validated in run_session
-        summary, tracking_line = run_session(cfg, run_dir, launch_dir, progress)
+            study = _run_study(cfg, run_dir, launch_dir, list(hc.overrides.task), multirun)
+        else:
+            progress = OmegaConf.select(cfg, "ui.progress") is True and not multirun  # validated in run_session
+            summary, tracking_line = run_session(cfg, run_dir, launch_dir, progress)
     except LockHeld as exc:  # another process owns the run directory (touch nothing) or the participant
         err_console.print(f"[bold red]exorun: {type(exc).__name__}:[/] {exc}")
         if lock.held and not resume:
@@ -469,15 +492,36 @@ def run_job(cfg: DictConfig) -> dict | None:
         sys.exit(130)
     finally:
         lock.release()
+    if study is not None:
+        return _job_result(study, goal)
     who = "real participant" if cfg.participant.kind == "human" else "simulated participant"
     title = f"{summary['participant']} · {summary['framework']} · seed {summary['seed']} · {who}"
     console.print(lap_table(summary, title))
     if summary.get("device"):
         console.print(device_line(summary["device"]), soft_wrap=True)
+        limit = OmegaConf.select(cfg, "hardware.safety.torque_limit_nm")
+        for warning in device_warnings(
+            summary["device"], limit, OmegaConf.select(cfg, "hardware.loop.warn_missed_rate")
+        ):
+            console.print(f"[bold yellow]warning:[/] [yellow]{warning}[/]", soft_wrap=True)
     console.print(f"run directory: {run_dir}", soft_wrap=True)
     if tracking_line:
         console.print(tracking_line, soft_wrap=True)
-    return summary
+    return _job_result(summary, goal)
+
+
+def _job_result(summary: dict, goal: Objective | None) -> dict | float | None:
+    """What the sweeper gets back: the summary, or an optimiser's number (the summary stays in
+    summary.json). A job without that number fails its trial, like any failed job."""
+    if goal is None:
+        return summary
+    try:
+        value = objective_value(summary, goal)
+    except ExorunError as exc:
+        err_console.print(f"[bold red]exorun: {type(exc).__name__}:[/] {exc}")
+        return _fail(True, 2, f"{type(exc).__name__}: {exc}")
+    console.print(f"objective: {goal.metric} = {value:.4g} ({goal.direction})", soft_wrap=True)
+    return value
 
 
 def device_line(stats: dict[str, Any]) -> str:
@@ -500,12 +544,44 @@ def device_line(stats: dict[str, Any]) -> str:
     return text
 
 
+def device_warnings(stats: dict[str, Any], torque_limit_nm: Any, warn_missed_rate: Any) -> list[str]:
+    """What an operator must not miss in the device summary: deadlines missed beyond
+    `hardware.loop.warn_missed_rate`, and assistance that reached the torque limit. The loop
+    keeps no count of clipped ticks: the largest torque its CAN frames carried is what tells."""
+    out = []
+    period_ms = 1e3 / float(stats.get("rate_hz") or 1.0)
+    rate, threshold = float(stats.get("missed_rate") or 0.0), float(warn_missed_rate or 0.001)
+    if rate > threshold:
+        p99 = f"tick compute p99 {stats.get('compute_p99_us', 0.0) / 1e3:.1f} ms against a {period_ms:.1f} ms period"
+        if stats.get("clock") == "real":
+            out.append(
+                f"the control loop missed {rate:.1%} of its deadlines (over hardware.loop.warn_missed_rate "
+                f"= {threshold:.1%}); {p99}: check its real-time settings (summary.json: device.process.realtime)"
+            )
+        else:
+            out.append(
+                f"{rate:.1%} of the control loop's ticks computed longer than a period ({p99}): in real time "
+                "they would be missed deadlines (here the accelerated clock waited, so the session's results "
+                "are unaffected); a busy machine, or a controller too slow for the device?"
+            )
+    peak = float(stats.get("max_abs_torque_nm") or 0.0)
+    # 1 %: the 12-bit CAN torque encoding rounds the limit itself to a step or so either side.
+    if torque_limit_nm and peak >= 0.99 * float(torque_limit_nm):
+        out.append(
+            f"the assistance reached the {float(torque_limit_nm):.1f} N·m torque limit (largest |torque| "
+            f"{peak:.1f} N·m, hardware.safety.torque_limit_nm): its peaks were clipped, and a higher scale "
+            "adds less than it asks for"
+        )
+    return out
+
+
 def _fail(multirun: bool, code: int, error: str = "") -> None:
     if multirun:  # one bad job must not lose the rest of a sweep, but the sweep reports it
         hc = HydraConfig.get()
-        record_failed_job(
-            Path(hc.runtime.cwd) / str(hc.sweep.dir), int(hc.job.num), list(hc.overrides.task), code, error
-        )
+        sweep_dir = Path(hc.runtime.cwd) / str(hc.sweep.dir)
+        record_failed_job(sweep_dir, int(hc.job.num), list(hc.overrides.task), code, error)
+        if is_optimiser(hc.sweeper):  # it needs a number or a failed trial: raising marks the trial failed
+            raise TrialFailed(trial_failed_message(int(hc.job.num), error, sweep_dir))
         return None
     sys.exit(code)
 
@@ -565,7 +641,15 @@ def _run_study(cfg: DictConfig, run_dir: Path, launch_dir: Path, overrides: list
     source = None if resume else protocol_source()
     root = None if resume or _protocol_file is None else _protocol_file[1]
     summary = run_study(
-        cfg, run_dir, launch_dir, overrides, console, show_progress=not multirun, source=source, protocol_root=root
+        cfg,
+        run_dir,
+        launch_dir,
+        overrides,
+        console,
+        show_progress=not multirun,
+        source=source,
+        protocol_root=root,
+        protocol_file=None if resume else protocol_file(),
     )
     if summary.get("dry_run"):
         discard_fresh_dir(run_dir, launch_dir)  # Hydra made it; a dry run writes nothing

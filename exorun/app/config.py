@@ -17,6 +17,7 @@ import os
 import re
 import shutil
 from collections.abc import Iterable, Iterator, Mapping, Sequence
+from dataclasses import dataclass
 from importlib import resources
 from importlib.abc import Traversable
 from pathlib import Path
@@ -464,6 +465,67 @@ def _validate_simulated_user(cfg: DictConfig) -> None:
     _num(cfg, "user.body.acc_noise_mps2", 0.0, 5.0)
     for task in _get(cfg, "user.body.task_lean_deg"):
         _num(cfg, f"user.body.task_lean_deg.{task}", -30.0, 30.0)
+
+
+# -- what an optimising sweeper is given ------------------------------------------------------------
+
+# A session's per-lap metrics an optimiser may be given: those every lap defines. Left out:
+# `mean_within_episode_gain` (null for a lap where no episode engaged the loop) and the counts.
+SESSION_OBJECTIVES = ("mean_terminal_likert", "one_shot_rate", "no_improvement_rate", "mean_iterations")
+DIRECTIONS = ("minimize", "maximize")
+
+
+@dataclass(frozen=True)
+class Objective:
+    """`objective`, checked: `lap` is `lap_<k>`, `lap_last` or (a study) `all`, laps pooled."""
+
+    lap: str
+    name: str
+    direction: str
+    condition: str | None  # a study: whose numbers (a key of its summary's `frameworks`)
+
+    @property
+    def metric(self) -> str:
+        return f"{self.lap}.{self.name}"
+
+
+def study_objectives() -> tuple[str, ...]:
+    """A study's statistics (each per lap and over `all` laps), but the episode count."""
+    from exorun.reports.study_summary import STATISTICS
+
+    return tuple(k for k in STATISTICS if k != "episodes")
+
+
+def check_objective(cfg: DictConfig) -> Objective:
+    """`objective`, checked against the job it scores: a session's summary (`laps`), or with a
+    protocol the study's (`frameworks[condition]`). A study's laps and conditions are known only
+    once it is planned, so those two are checked when its summary is read."""
+    _section(cfg, "objective")
+    study = OmegaConf.select(cfg, "study") is not None
+    names = study_objectives() if study else SESSION_OBJECTIVES
+    metric = _get(cfg, "objective.metric")
+    lap, _, name = str(metric).partition(".")
+    known_lap = lap == "lap_last" or (study and lap == "all") or re.fullmatch(r"lap_[1-9][0-9]*", lap) is not None
+    if not isinstance(metric, str) or not known_lap or name not in names:
+        laps = "lap_1 … lap_N, lap_last" + (", all (laps pooled)" if study else "")
+        raise ConfigError(
+            f"`objective.metric` = {metric!r} is not a {'study' if study else 'session'} metric: give "
+            f"<lap>.<metric>, <lap> one of {laps}, <metric> one of {', '.join(names)} "
+            f"(e.g. objective.metric=lap_last.{names[0]})."
+        )
+    if not study and lap != "lap_last" and int(lap[4:]) > _int(cfg, "track.laps", 1, 100):
+        raise ConfigError(
+            f"`objective.metric` = {metric!r}: the session walks {cfg.track.laps} lap(s); "
+            "use lap_last or a lap up to it."
+        )
+    direction = _choice(cfg, "objective.direction", DIRECTIONS)
+    condition = _get(cfg, "objective.condition")
+    if condition is not None and (not study or not isinstance(condition, str) or not condition):
+        raise ConfigError(
+            f"`objective.condition` = {condition!r}: only a study (protocol=...) has conditions; name one of its "
+            "conditions as a string (objective.condition=f3), or null for a session or a one-condition study."
+        )
+    return Objective(lap, name, direction, condition)
 
 
 # -- composing outside `exorun` ---------------------------------------------------------------------
