@@ -19,6 +19,7 @@ bench:
 	python3 bench/asr_ablation.py
 	python3 bench/bench_loop.py
 	python3 bench/bench_startup.py
+	python3 bench/bench_sweep.py
 	python3 bench/bench_analysis.py --cohorts 3 30 --repeats 3  # --cohorts 100: ~6 min more (the reference)
 
 lint:

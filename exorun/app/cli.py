@@ -22,6 +22,7 @@ from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 from rich.console import Console
 
+from exorun.app import sweep_check
 from exorun.app.config import SOURCE_CONF, Objective, check_objective, conf_is_packaged, validate
 from exorun.app.factory import build_components, session_spec
 from exorun.app.sweep import TrialFailed, is_optimiser, objective_value, record_failed_job, trial_failed_message
@@ -628,6 +629,8 @@ def _write_error_log(run_dir: Path, launch_dir: Path) -> str:
             continue
     return "(no error log: the disk refused it too)"
 
+
+sweep_check.install()  # a sweep composes each job once, not twice (exorun/app/sweep_check.py)
 
 # Decorating a module-level function by call (not with @) keeps `exorun.app.cli.run_job`
 # importable, so the joblib launcher pickles the task function by reference.

@@ -21,6 +21,7 @@ directories the plan has no place for.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import hashlib
 import json
@@ -239,13 +240,30 @@ def _group_options(group: str) -> list[str]:
     return [o for o in gh.config_loader().get_group_options(group) if not o.startswith("_")]
 
 
+# Composed configs by override list, for this process: a study's sessions share a few override lists
+# (a cohort of 30 on three profiles and two frameworks composes 6 configs, not 60). Hydra's compose
+# is deterministic for one list, and each caller gets its own deep copy to change.
+_COMPOSED: dict[tuple[str, ...], DictConfig] = {}
+_COMPOSED_MAX = 256
+
+
+def _compose(overrides: tuple[str, ...]) -> DictConfig:
+    cached = _COMPOSED.get(overrides)
+    if cached is None:
+        cached = compose("config", overrides=list(overrides))
+        if len(_COMPOSED) >= _COMPOSED_MAX:
+            _COMPOSED.clear()
+        _COMPOSED[overrides] = cached
+    return copy.deepcopy(cached)
+
+
 def session_config(
     base_overrides: Sequence[str], planned: PlannedSession, study_cfg: DictConfig, study_dir: Path
 ) -> DictConfig:
     chosen = [f"user={planned.profile}"] + ([f"framework={planned.framework}"] if planned.framework else [])
     overrides = [*planned.overrides, *base_overrides, *chosen]
     try:
-        cfg = compose("config", overrides=overrides)
+        cfg = _compose(tuple(overrides))
     except HydraException as exc:  # MissingConfigException is also an OSError: not a disk problem here
         raise ConfigError(
             f"cannot compose session {planned.index + 1} ({planned.participant} · {planned.framework}) from "
