@@ -73,9 +73,8 @@ def main() -> None:
         walls = [w for w, _ in ts]
         med = statistics.median(walls)
         cpu = statistics.median(c for _, c in ts)
-        print(
-            f"{name:38} {med:7.2f} ({min(walls):.2f}–{max(walls):.2f}) {cpu:8.2f} {60 * jobs / med:13.1f} {base / med:8.2f}×"
-        )
+        spread = f"({min(walls):.2f}–{max(walls):.2f})"
+        print(f"{name:38} {med:7.2f} {spread} {cpu:8.2f} {60 * jobs / med:13.1f} {base / med:8.2f}×")
     same = all(r == results["today: full check, basic launcher"] for r in results.values())
     print(f"every job's per-lap summary identical across the variants: {same}")
 
