@@ -21,6 +21,7 @@ directories the plan has no place for.
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import dataclasses
 import hashlib
@@ -431,7 +432,9 @@ def run_study(
     if paused is not None:
         parent.finish("FINISHED")
         return {"paused": True, "next": paused, "study": {"name": str(study.name), "steps": len(entries)}}
-    summary = write_study_outputs(study_dir, cfg, records, plan, configs, protocol, steps)
+    # The analysis is fast (vectorised bootstrap); the figures (PNG + PDF each) take seconds: say so.
+    with _status(console, show_progress, f"study {study.name}: analysis, report and figures …"):
+        summary = write_study_outputs(study_dir, cfg, records, plan, configs, protocol, steps)
     parent.finish("FINISHED", summary=summary)
     return summary
 
@@ -477,6 +480,10 @@ def _with_protocol_copy(study_dir: Path, overrides: list[str]) -> list[str]:
         f"protocol={PROTOCOL_COPY_NAME}",
         f"hydra.searchpath=[file://{(study_dir / PROTOCOL_COPY).resolve()}]",
     ]
+
+
+def _status(console: Console, show: bool, text: str) -> Any:
+    return console.status(text) if show else contextlib.nullcontext()
 
 
 def _plan(

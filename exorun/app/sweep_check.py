@@ -6,7 +6,7 @@ process (`validate_batch_is_legal`), then the launcher composes each job again t
 sweep of short simulated sessions that check was over a third of the sweep's time, serially in
 the parent. exorun's check composes the batch's first job only (a bad key, value or
 interpolation common to the sweep fails before anything runs) and checks every job's group
-choices against the config groups, which needs no composition (exorun.app.entry.unknown_choice).
+choices against the config groups, which needs no composition (exorun.app.groups.unknown_choice).
 A job that still cannot be composed fails alone; the sweep records it and goes on.
 
 Installed on Hydra's sweepers when exorun's CLI is imported (`install()`): Hydra builds
@@ -21,7 +21,7 @@ import os
 from collections.abc import Sequence
 from typing import Any
 
-from exorun.app.entry import conf_dir, unknown_choice
+from exorun.app.groups import conf_dir, unknown_choice
 from exorun.errors import ConfigError
 
 _original: Any = None
