@@ -128,6 +128,7 @@ def run_study(
     """Run a study: a protocol of protocols/ by name (`"pilot"`) or a protocol YAML file's path,
     with overrides as on the command line (`["cohort=4", "tracking=none"]`)."""
     from exorun.app.cli import protocol_arguments
+    from exorun.app.protocol_study import shipped_protocol
     from exorun.app.study import run_study as run
     from exorun.app.study import validate_study
     from exorun.records.lock import DirLock
@@ -146,21 +147,11 @@ def run_study(
         task = [a for a in args if not a.startswith("hydra.")]
         with DirLock(target, "run directory"):
             console = Console(quiet=not progress)
-            file = Path(name) if root is not None else _shipped(name)
+            file = Path(name) if root is not None else shipped_protocol(name)
             summary = run(
                 cfg, target, Path.cwd(), task, console, progress, source=source, protocol_root=root, protocol_file=file
             )
     return StudyResult(target, summary)
-
-
-def _shipped(name: str) -> Path:
-    from exorun.app.config import SOURCE_CONF, conf_is_packaged
-
-    if conf_is_packaged():
-        import importlib.resources
-
-        return Path(str(importlib.resources.files("exorun.conf") / "protocol" / f"{name}.yaml"))
-    return SOURCE_CONF / "protocol" / f"{name}.yaml"
 
 
 def _fresh_dir(path: str | Path | None, name: str) -> Path:

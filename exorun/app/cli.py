@@ -25,6 +25,7 @@ from rich.console import Console
 from exorun.app import sweep_check
 from exorun.app.config import SOURCE_CONF, Objective, check_objective, conf_is_packaged, validate
 from exorun.app.factory import build_components, session_spec
+from exorun.app.protocol_study import shipped_protocol, with_package_line
 from exorun.app.sweep import TrialFailed, is_optimiser, objective_value, record_failed_job, trial_failed_message
 from exorun.app.ui import SessionProgress
 from exorun.errors import ConfigError, CorruptFileError, ExorunError
@@ -215,9 +216,7 @@ def _protocol_text(path: Path, value: str) -> str:
             f"`protocol={value}`: {path} declares no `study:` mapping at its top level, so it is not a protocol "
             "(docs/protocols.md shows one)."
         )
-    if "@package _global_" not in text.split("\n", 1)[0]:
-        text = "# @package _global_\n" + text
-    return text
+    return with_package_line(text)
 
 
 # A protocol given as a file path: (the path its messages name, the search-path root that holds it).
@@ -231,11 +230,7 @@ def protocol_file() -> Path | None:
     choice = HydraConfig.get().runtime.choices.get("protocol")
     if not choice:
         return None
-    if conf_is_packaged():
-        import importlib.resources
-
-        return Path(str(importlib.resources.files("exorun.conf") / "protocol" / f"{choice}.yaml"))
-    return SOURCE_CONF / "protocol" / f"{choice}.yaml"
+    return shipped_protocol(choice)
 
 
 def protocol_source() -> str | None:

@@ -24,7 +24,7 @@ from rich.console import Console
 from rich.table import Table
 
 from exorun.protocol.errors import ProtocolError
-from exorun.protocol.parse import Known, parse_protocol
+from exorun.protocol.parse import POPULATION_KEYS, Known, check_keys, parse_protocol
 from exorun.protocol.questionnaires import Questionnaire
 from exorun.protocol.schedule import Step, balance_note, build_schedule
 from exorun.protocol.spec import Protocol
@@ -48,6 +48,26 @@ DEFAULT_RESAMPLES = 2000
 FIGURE_NAMES = ("satisfaction", "outcomes", "settled", "comparison", "trajectories", "regret", "convergence")
 
 
+PACKAGE_LINE = "# @package _global_"
+
+
+def with_package_line(text: str) -> str:
+    """A protocol file's text as Hydra reads a protocol, at the top level of the config: a file
+    that forgot the package line gets it (else its `study:` would land under `protocol.study`)."""
+    return text if "@package _global_" in text.split("\n", 1)[0] else f"{PACKAGE_LINE}\n{text}"
+
+
+def shipped_protocol(name: str) -> Path:
+    """The YAML file of a protocol of protocols/ (the wheel's exorun/conf/protocol, or a checkout's)."""
+    from exorun.app.config import SOURCE_CONF, conf_is_packaged
+
+    if conf_is_packaged():
+        import importlib.resources
+
+        return Path(str(importlib.resources.files("exorun.conf") / "protocol" / f"{name}.yaml"))
+    return SOURCE_CONF / "protocol" / f"{name}.yaml"
+
+
 def is_protocol(study: Any) -> bool:
     """The protocol language (sessions and blocks) rather than the flat form (`frameworks`)."""
     return OmegaConf.is_dict(study) and "sessions" in study
@@ -59,11 +79,8 @@ def fill_defaults(cfg: DictConfig) -> None:
     population = cfg.study.get("population")
     if population is not None and not OmegaConf.is_dict(population):
         raise ProtocolError("study.population", f"= {population!r} must be a mapping", "e.g. {profiles: [p1, p2]}.")
-    unknown = [k for k in (population or {}) if k not in DEFAULT_POPULATION]
-    if unknown:
-        raise ProtocolError(
-            f"study.population.{unknown[0]}", "is not a population key", f"Keys: {', '.join(DEFAULT_POPULATION)}."
-        )
+    if population is not None:  # the parser's rule, before the defaults fill the keys left out
+        check_keys(OmegaConf.to_container(population), "study.population", POPULATION_KEYS)
     with open_dict(cfg):
         # keys left out take the pilot's values (a lab may give only its profiles)
         cfg.study.population = {**DEFAULT_POPULATION, **(OmegaConf.to_container(population) if population else {})}
@@ -95,30 +112,6 @@ def load_protocol(cfg: DictConfig, source: str, options: Callable[[str], Sequenc
 
 def schedule_of(cfg: DictConfig, protocol: Protocol) -> list[Step]:
     return build_schedule(protocol, int(cfg.seed), list(cfg.study.population.profiles))
-
-
-def check_laps(steps: Sequence[Step], laps_of: dict[int, int]) -> list[Step]:
-    """The schedule with each run's composed lap count and the study laps numbered from it
-    (a block without `laps`, or a command line's `track.laps=`, decides only when composed), as
-    exorun.protocol.schedule numbers them: a block starts after every earlier lap of its condition."""
-    done: dict[str, dict[str, int]] = {}  # participant → label → laps so far
-    base: dict[str, dict[str, int]] = {}
-    group: dict[str, tuple[int, int, int]] = {}
-    out = []
-    for s in steps:
-        if s.kind != "run":
-            out.append(s)
-            continue
-        mine = done.setdefault(s.participant, {})
-        here = (s.session, s.block, s.repetition)
-        if group.get(s.participant) != here:
-            group[s.participant] = here
-            base[s.participant] = dict(mine)
-        laps = laps_of[s.index]
-        offset = base[s.participant].get(s.label, 0)
-        mine[s.label] = max(mine.get(s.label, 0), offset + laps)
-        out.append(dataclasses.replace(s, laps=laps, lap_offset=offset))
-    return out
 
 
 def schedule_table(protocol: Protocol, steps: Sequence[Step], limit: int = 60) -> Table:

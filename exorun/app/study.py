@@ -50,7 +50,6 @@ from exorun.app.protocol_study import (
     SCHEDULE_FILE,
     STEPS_FILE,
     ask_questionnaires,
-    check_laps,
     fill_defaults,
     finished_steps,
     is_protocol,
@@ -61,6 +60,7 @@ from exorun.app.protocol_study import (
     schedule_record,
     step_line,
     take_break,
+    with_package_line,
 )
 from exorun.app.ui import progress_bar
 from exorun.errors import ConfigError, CorruptFileError, RecordError
@@ -68,7 +68,7 @@ from exorun.metrics.intent import intent_agreement
 from exorun.metrics.labels import short
 from exorun.protocol.errors import ProtocolError
 from exorun.protocol.parse import condition_label
-from exorun.protocol.schedule import Step
+from exorun.protocol.schedule import Step, number_laps
 from exorun.protocol.spec import Protocol
 from exorun.records.interaction import Interaction
 from exorun.records.jsonl import JsonlWriter, corrupt_file_error, inspect_json, read_json, read_jsonl
@@ -458,9 +458,7 @@ def _copy_protocol(study_dir: Path, protocol_file: Path | None) -> bool:
     """The protocol file, copied into the study (with the package line Hydra needs at the top)."""
     if protocol_file is None or not protocol_file.is_file():
         return False
-    text = protocol_file.read_text(encoding="utf-8")
-    if "@package _global_" not in text.split("\n", 1)[0]:
-        text = "# @package _global_\n" + text
+    text = with_package_line(protocol_file.read_text(encoding="utf-8"))
     target = study_dir / PROTOCOL_COPY / "protocol" / f"{PROTOCOL_COPY_NAME}.yaml"
     target.parent.mkdir(parents=True, exist_ok=True)
     target.write_text(text, encoding="utf-8")
@@ -535,7 +533,7 @@ def _with_composed(
         else s
         for s in steps
     ]
-    steps = check_laps(steps, {i: int(c.track.laps) for i, c in by_step.items() if i is not None})
+    steps = number_laps(steps, {i: int(c.track.laps) for i, c in by_step.items() if i is not None})
     runs = {s.index: s for s in steps if s.kind == "run"}
     plan = [
         dataclasses.replace(

@@ -55,7 +55,7 @@ STUDY_KEYS = (
     "dry_run",
 )
 LAUNCHERS = ("joblib", "submitit")
-POPULATION_KEYS = ("profiles", "scale_sd_pct", "delay_sd_s", "tilt_sd_deg", "weight_cv")
+POPULATION_KEYS = ("profiles", "scale_sd_pct", "delay_sd_s", "tilt_sd_deg", "weight_cv")  # exorun.sim.population
 SUBMITIT_KEYS = ("kind", "cluster", "timeout_min", "partition")
 RUN_KEYS = (
     "name",
@@ -85,16 +85,16 @@ class Known:
 def parse_protocol(study: Mapping[str, Any], known: Known, cohort: int | None = None) -> Protocol:
     """The protocol, or ProtocolError. `cohort` (the command line's `cohort=N`) replaces the
     declared participants by N simulated ones drawn from the population model."""
-    _keys(study, "study", STUDY_KEYS)
+    check_keys(study, "study", STUDY_KEYS)
     name = study.get("name")
     if not isinstance(name, str) or not NAME.fullmatch(name):
         raise ProtocolError(
             "study.name", f"= {name!r} is not a study name", "Use 1–64 letters, digits, `_`, `-` or `.`."
         )
-    if "population" in study and study["population"] is not None:
-        _keys(study["population"], "study.population", POPULATION_KEYS)
     if not isinstance(study.get("dry_run", False), bool):
         raise ProtocolError("study.dry_run", f"= {study['dry_run']!r} must be true or false", "")
+    if study.get("population") is not None:
+        check_keys(study["population"], "study.population", POPULATION_KEYS)
     participants = _participants(study.get("participants"), known, cohort)
     factors, conditions = _conditions(study.get("conditions"))
     order = _order(study.get("order"), factors, conditions)
@@ -152,7 +152,7 @@ def _launcher(value: Any) -> tuple[str, dict[str, Any]]:
     path = "study.launcher"
     options: dict[str, Any] = {}
     if isinstance(value, Mapping):
-        _keys(value, path, SUBMITIT_KEYS)
+        check_keys(value, path, SUBMITIT_KEYS)
         options = {k: v for k, v in value.items() if k != "kind"}
         value = value.get("kind", "submitit")
         if value != "submitit" and options:
@@ -168,7 +168,8 @@ def _launcher(value: Any) -> tuple[str, dict[str, Any]]:
     return str(value), options
 
 
-def _keys(value: Any, path: str, allowed: Sequence[str]) -> None:
+def check_keys(value: Any, path: str, allowed: Sequence[str]) -> None:
+    """ProtocolError unless `value` is a mapping of only `allowed` keys."""
     if not isinstance(value, Mapping):
         raise ProtocolError(path, f"= {value!r} must be a mapping", f"Its keys are: {', '.join(allowed)}.")
     for key in value:
@@ -207,7 +208,7 @@ def _participants(value: Any, known: Known, cohort: int | None) -> Participants:
     path = "study.participants"
     overrides: dict[str, tuple[str, ...]] = {}
     if isinstance(value, Mapping):
-        _keys(value, path, ("cohort", "profiles", "enrolled", "overrides"))
+        check_keys(value, path, ("cohort", "profiles", "enrolled", "overrides"))
         overrides = _participant_overrides(value.get("overrides"), f"{path}.overrides")
         forms = [k for k in ("cohort", "profiles", "enrolled") if k in value]
         if len(forms) != 1:
@@ -368,7 +369,7 @@ def _order(value: Any, factors: tuple[str, ...], conditions: tuple) -> dict[str,
             )
         double = False
         if isinstance(rule, Mapping):
-            _keys(rule, where, ("rule", "double"))
+            check_keys(rule, where, ("rule", "double"))
             double = rule.get("double", False)
             if not isinstance(double, bool):
                 raise ProtocolError(f"{where}.double", f"= {double!r} must be true or false", "")
@@ -417,7 +418,7 @@ def _sessions(
     out, last_day = [], 0
     for i, s in enumerate(value):
         where = f"{path}[{i}]"
-        _keys(s, where, ("day", "name", "blocks"))
+        check_keys(s, where, ("day", "name", "blocks"))
         day = _int(s.get("day", 1), f"{where}.day", 1, MAX_DAY)
         if day < last_day:
             raise ProtocolError(f"{where}.day", f"= {day} comes before day {last_day}", "List sessions in day order.")
@@ -482,7 +483,7 @@ def _block(
     questionnaires: Mapping[str, Any],
     known: Known,
 ) -> Block:
-    _keys(b, path, (*RUN_KEYS, *OTHER_BLOCK_KEYS))
+    check_keys(b, path, (*RUN_KEYS, *OTHER_BLOCK_KEYS))
     name = b.get("name")
     if "break_s" in b or "break" in b:
         extra = [k for k in b if k not in ("break_s", "break", "name")]
@@ -584,7 +585,7 @@ def _factor_ref(value: str, path: str, factors: tuple[str, ...]) -> str:
 def _analysis(value: Any, factors: tuple[str, ...], conditions: tuple, known: Known) -> Analysis:
     path = "study.analysis"
     value = value or {}
-    _keys(value, path, ANALYSIS_KEYS)
+    check_keys(value, path, ANALYSIS_KEYS)
     default = ("framework",) if "framework" in factors else factors[:1]
     compare = value.get("compare", list(default))
     compare = _names(compare, f"{path}.compare", "factors") if compare else ()

@@ -3,14 +3,14 @@ they run, with the conditions, seeds, overrides and lap numbering each run block
 
 A block that names factors (`framework: $framework`) becomes one run per combination of those
 factors' levels, in the participant's order (the order rules of `exorun.protocol.orders`), times
-`study.repetitions`. Laps are numbered per participant and condition across the study: a
-condition's second run block continues its laps where the first stopped (day 1's laps 1–2, day
-4's laps 3–4), so the summary compares the same lap of every condition.
+`study.repetitions`. Laps are numbered per participant and condition across the study
+(`number_laps`): a condition's second run block continues its laps where the first stopped
+(day 1's laps 1–2, day 4's laps 3–4), so the summary compares the same lap of every condition.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -119,6 +119,35 @@ def build_schedule(protocol: Protocol, seed: int, profiles: Sequence[str] = ()) 
     for s in ordered:
         about = tuple(renumbered[a] for a in s.about) if s.about else ()
         out.append(_replace(s, index=renumbered[id(s)], about=about))
+    return number_laps(out, {s.index: s.laps for s in out if s.kind == "run" and s.laps is not None})
+
+
+def number_laps(steps: Sequence[Step], laps_of: Mapping[int, int]) -> list[Step]:
+    """The schedule with study laps numbered from each run's lap count (`laps_of`, by schedule
+    index: the declared laps, or the composed ones once the configs are built; a run missing
+    from it keeps its laps unknown and counts none).
+
+    A compared condition's laps run on across blocks and sessions: a block (or a repetition of
+    it) starts after the last lap any earlier block gave that condition. Within one block, the
+    levels of factors not compared (a crossed design's model × framework) all start there, so a
+    study lap pools the same lap of each."""
+    done: dict[str, dict[str, int]] = {}  # participant → condition label → laps so far
+    base: dict[str, dict[str, int]] = {}
+    group: dict[str, tuple[int, int, int]] = {}
+    out = []
+    for s in steps:
+        if s.kind != "run":
+            out.append(s)
+            continue
+        mine = done.setdefault(s.participant, {})
+        here = (s.session, s.block, s.repetition)
+        if group.get(s.participant) != here:
+            group[s.participant] = here
+            base[s.participant] = dict(mine)
+        laps = laps_of.get(s.index)
+        offset = base[s.participant].get(s.label, 0)
+        mine[s.label] = max(mine.get(s.label, 0), offset + (laps or 0))
+        out.append(_replace(s, laps=laps, lap_offset=offset))
     return out
 
 
@@ -130,7 +159,6 @@ def _replace(step: Step, **changes: object) -> Step:
 
 def _participant_steps(protocol: Protocol, seed: int, i: int, pid: str, profile: str, n_people: int) -> list[Step]:
     steps: list[Step] = []
-    laps_done: dict[str, int] = {}
     run_blocks = 0
     extra = protocol.participants.overrides.get(pid, ())
     for s_no, session in enumerate(protocol.sessions, start=1):
@@ -161,13 +189,10 @@ def _participant_steps(protocol: Protocol, seed: int, i: int, pid: str, profile:
                 for rep in range(protocol.repetitions)
                 for condition in _block_conditions(protocol, block, i, seed, rep)
             ]
-            base: dict[str, int] = {}
             for k, (rep, condition) in enumerate(expanded):
-                if k == 0 or rep != expanded[k - 1][0]:  # a block (repetition) starts after every earlier lap
-                    base = dict(laps_done)
                 if k and block.rest_s:
                     steps.append(Step(0, "break", **common, break_s=block.rest_s))
-                run = _run_step(protocol, block, condition, common, extra, calibrate_next, rep, base, laps_done)
+                run = _run_step(protocol, block, condition, common, extra, calibrate_next, rep)
                 calibrate_next = False
                 # paired: every condition of participant i meets the same random person (seed + i);
                 # a repetition is another meeting. independent: every run a seed of its own.
@@ -211,8 +236,6 @@ def _run_step(
     extra: tuple[str, ...],
     calibrate: bool,
     rep: int,
-    base: dict[str, int],
-    laps_done: dict[str, int],
 ) -> Step:
     levels = dict(condition)
 
@@ -233,11 +256,6 @@ def _run_step(
     overrides += extra
     compare = protocol.analysis.compare
     label = condition_label(condition, compare) if compare and condition else (framework or "run")
-    # A compared condition's laps run on across blocks and sessions: this block's start after the
-    # last lap any earlier block gave it. Within a block, the levels of factors not compared (a
-    # crossed design's model × framework) all start there, so a lap pools the same lap of each.
-    offset = base.get(label, 0)
-    laps_done[label] = max(laps_done.get(label, 0), offset + (laps or 0))
     return Step(
         0,
         "run",
@@ -247,7 +265,6 @@ def _run_step(
         framework=framework,
         overrides=tuple(overrides),
         laps=laps,
-        lap_offset=offset,
         calibrate=calibrate or block.calibrate,
         questionnaires=block.questionnaires,
         repetition=rep,
