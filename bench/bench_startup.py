@@ -1,6 +1,7 @@
-"""Start-up: what `exorun --help`, a rejected config and `import exorun` cost, through the front door
-(exorun.app.entry) against the full Hydra path it skips (`python -m exorun.app.cli …`, what every
-invocation paid before), measured in the same run, interleaved, wall and CPU time.
+"""Start-up: what `exorun --help`, a rejected config (an unknown choice, a non-finite or an
+out-of-range value) and `import exorun` cost through the front door (exorun.app.entry, with
+exorun.app.precheck) against the full Hydra path it skips (`python -m exorun.app.cli …`, what
+every invocation paid before), measured in the same run, interleaved, wall and CPU time.
 
     python3 bench/bench_startup.py --repeats 7
 """
@@ -8,60 +9,58 @@ invocation paid before), measured in the same run, interleaved, wall and CPU tim
 from __future__ import annotations
 
 import argparse
-import os
-import resource
-import statistics
-import subprocess
 import sys
-import time
+
+from measure import interleaved, machine_line, median, pin_threads, record, spread, timed_process
 
 CASES = {
     "exorun --help": ["--help"],
-    "rejected choice (framework=f9)": ["framework=f9"],
-    "rejected value (session.trial_walk_s=nan)": ["session.trial_walk_s=nan"],
+    "unknown choice (framework=f9)": ["framework=f9"],
+    "non-finite (session.trial_walk_s=nan)": ["session.trial_walk_s=nan"],
+    "out of range (bandit.alpha=-1)": ["bandit.alpha=-1"],
+    "out of range (hardware=mock …torque_limit_nm=500)": ["hardware=mock", "hardware.safety.torque_limit_nm=500"],
+    "out of range (model=nlp model.min_confidence=2)": ["model=nlp", "model.min_confidence=2"],
+    "out of range (framework=f4 …max_iterations=0)": ["framework=f4", "framework.max_iterations=0"],
 }
-
-
-def _timed(cmd: list[str]) -> tuple[float, float]:
-    """(wall s, CPU s of the child: user + system)."""
-    before = resource.getrusage(resource.RUSAGE_CHILDREN)
-    start = time.perf_counter()
-    subprocess.run(cmd, capture_output=True, text=True, timeout=120, env={**os.environ, "OMP_NUM_THREADS": "1"})
-    wall = time.perf_counter() - start
-    after = resource.getrusage(resource.RUSAGE_CHILDREN)
-    return wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+IMPORTS = {"import exorun": "import exorun", "import exorun.app.cli": "import exorun.app.cli"}
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--repeats", type=int, default=7)
     args = ap.parse_args()
+    env = pin_threads(1)
     py = sys.executable
-    rows: dict[tuple[str, str], list[tuple[float, float]]] = {}
-    for _ in range(args.repeats):  # interleaved: a load spike hits both paths alike
-        for name, argv in CASES.items():
-            for path, cmd in (
-                ("front door", [py, "-m", "exorun.app.entry", *argv]),
-                ("hydra path", [py, "-m", "exorun.app.cli", *argv]),
-            ):
-                rows.setdefault((name, path), []).append(_timed(cmd))
-        for path, code in (("import exorun", "import exorun"), ("import exorun.app.cli", "import exorun.app.cli")):
-            rows.setdefault(("import", path), []).append(_timed([py, "-c", code]))
+    quiet = {"capture_output": True, "timeout": 120}
+    cases = {}
+    for name, argv in CASES.items():
+        cases[(name, "front door")] = [py, "-m", "exorun.app.entry", *argv]
+        cases[(name, "hydra path")] = [py, "-m", "exorun.app.cli", *argv]
+    for name, code in IMPORTS.items():
+        cases[("import", name)] = [py, "-c", code]
+    runs = {key: (lambda cmd=cmd: timed_process(cmd, env, **quiet)) for key, cmd in cases.items()}
+    samples = interleaved(runs, args.repeats)  # a load spike hits both paths alike
     print(f"start-up, {args.repeats} interleaved repetitions, median (min–max); 1 BLAS thread")
-    print(f"machine: {os.cpu_count()} cores, load average {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
-    print(f"{'case':44} {'path':22} {'wall s':>20} {'CPU s':>8} {'ratio':>8}")
+    print(machine_line(threads=1))
+    print(f"{'case':50} {'path':22} {'wall s':>22} {'CPU s':>8} {'vs hydra':>9}")
     for name in [*CASES, "import"]:
-        paths = [p for (n, p) in rows if n == name]
-        base = statistics.median(w for w, _ in rows[(name, paths[-1])])
+        paths = [p for (n, p) in cases if n == name]
+        base = median([s.wall_s for s in samples[(name, paths[-1])]])
         for path in paths:
-            walls = [w for w, _ in rows[(name, path)]]
-            cpus = [c for _, c in rows[(name, path)]]
-            med = statistics.median(walls)
-            print(
-                f"{name:44} {path:22} {med:7.3f} ({min(walls):.3f}–{max(walls):.3f}) "
-                f"{statistics.median(cpus):8.3f} {med / base:7.2f}×"
+            walls = [s.wall_s for s in samples[(name, path)]]
+            cpus = [s.cpu_s for s in samples[(name, path)]]
+            print(f"{name:50} {path:22} {spread(walls):>22} {median(cpus):8.3f} {base / median(walls):8.2f}×")
+        if name != "import":
+            record(
+                "startup",
+                name,
+                baseline="full Hydra path",
+                baseline_value=base,
+                value=median([s.wall_s for s in samples[(name, "front door")]]),
+                unit="s",
+                note="target ≤ 0.5 s" if name.startswith(("out of range", "exorun --help")) else "",
             )
-    print("ratio: against the last row of each case (the path the front door skips; import: exorun.app.cli)")
+    print("vs hydra: the Hydra path's median wall time ÷ this row's (import: ÷ exorun.app.cli's)")
 
 
 if __name__ == "__main__":

@@ -11,7 +11,8 @@ import pytest
 from exorun.app.factory import build_interpreter
 from exorun.errors import ConfigError
 from exorun.interpret.base import CLARIFY_KINDS, Exemplar, InterpreterInput
-from exorun.interpret.nlp.interpreter import NlpInterpreter, NlpSettings
+from exorun.interpret.nlp.interpreter import NlpInterpreter
+from exorun.interpret.nlp.settings import NlpSettings
 from exorun.interpret.nlp.numbers import amounts
 from exorun.interpret.nlp.text import normalise
 from exorun.interpret.rules import RulesInterpreter
@@ -292,6 +293,13 @@ def test_settings_refuse_bad_keys():
         NlpSettings.load({**good, "min_confidence": 0.4, "temperature": 0.0})
     with pytest.raises(ConfigError, match="embedding_gate"):
         NlpSettings.load({**good, "min_confidence": 0.4, "embedding_gate": -0.1})
+
+
+def test_a_run_recorded_with_the_settings_old_target_still_resumes():
+    from exorun.app.config import compose_config, settings
+
+    cfg = compose_config(["model=nlp", "model._target_=exorun.interpret.nlp.interpreter.NlpSettings"])
+    assert isinstance(settings(cfg, "model"), NlpSettings)
 
 
 def test_min_confidence_turns_unsure_readings_into_questions():

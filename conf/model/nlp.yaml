@@ -4,7 +4,7 @@
 defaults:
   - rules          # the pitch thresholds of the context fields
   - _self_
-_target_: exorun.interpret.nlp.interpreter.NlpSettings
+_target_: exorun.interpret.nlp.settings.NlpSettings
 kind: nlp
 min_confidence: 0.4   # below this the reading is "none" and InterpreterOutput.clarify says what to ask
 wordnet: true         # false: the hand-written seeds only (an ablation of the derived table)

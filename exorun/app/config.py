@@ -25,19 +25,13 @@ from typing import Any
 
 from omegaconf import DictConfig, OmegaConf
 
+from exorun.app.ranges import FIXED
 from exorun.errors import ConfigError
 from exorun.interpret.clarify import ClarifySettings
 from exorun.interpret.schema import ENVIRONMENTS, TASKS
 from exorun.safety import (
     DELAY_MAX_S,
-    FADE_MAX_S,
-    HARD_TORQUE_LIMIT_NM,
-    MAX_RATE_HZ,
-    MIN_RATE_HZ,
-    RAMP_MAX_S,
-    REPLY_TIMEOUT_RANGE_S,
     SCALE_MAX_PCT,
-    TEMPERATURE_CUTOFF_RANGE_C,
     WATCHDOG_MAX_S,
 )
 from exorun.settings import (
@@ -75,6 +69,11 @@ def _get(cfg: DictConfig, key: str) -> Any:
 
 def _plain(value: Any) -> Any:
     return OmegaConf.to_container(value, resolve=True) if OmegaConf.is_config(value) else value
+
+
+def _fixed(cfg: DictConfig, key: str) -> Any:
+    """A key whose check needs no other key (exorun.app.ranges, which the front door uses too)."""
+    return FIXED[key](key, _get(cfg, key))
 
 
 def _int(cfg: DictConfig, key: str, lo: int, hi: int | None = None) -> int:
@@ -192,8 +191,12 @@ def _unknown_kind(section: str, kind: Any) -> ConfigError:
     return ConfigError(f"`{section}.kind` = {kind!r} is not allowed; choose one of: {', '.join(kinds)}.")
 
 
+# Settings classes that moved, by the `_target_` that runs recorded before the move carry (resume).
+MOVED = {"exorun.interpret.nlp.interpreter.NlpSettings": "exorun.interpret.nlp.settings.NlpSettings"}
+
+
 def _settings_class(section: str, target: str) -> type[Settings]:
-    module, _, name = target.rpartition(".")
+    module, _, name = MOVED.get(target, target).rpartition(".")
     try:
         cls = getattr(importlib.import_module(module), name)
     except (ImportError, AttributeError, ValueError) as exc:  # no such module or name, or a bare name
@@ -257,24 +260,24 @@ def validate(cfg: DictConfig) -> None:
     for key, allowed in KINDS.items():
         _choice(cfg, key, allowed)
     parts = {name: settings(cfg, name) for name in COMPONENTS}
-    _int(cfg, "seed", 0)
+    _fixed(cfg, "seed")
     if cfg.tracking.kind == "mlflow" and "mode" in cfg.tracking:  # runs from before the key existed resume
         _choice(cfg, "tracking.mode", TRACKING_MODES)
     check_tracking_uri(cfg)  # transcripts leave the machine only with tracking.allow_remote=true
     # session
-    _num(cfg, "session.initial_scale_pct", 0.0, SCALE_MAX_PCT)
-    _num(cfg, "session.initial_delay_s", 0.0, DELAY_MAX_S)
-    _num(cfg, "session.imu_capture_s", 0.0, 60.0, open_lo=True)
-    _num(cfg, "session.calibration_s", 5.0, 600.0)
-    _bool(cfg, "session.recalibrate")
-    _num(cfg, "session.task_walk_s", 0.0, 600.0)
-    _num(cfg, "session.trial_walk_s", 0.0, 600.0)
+    _fixed(cfg, "session.initial_scale_pct")
+    _fixed(cfg, "session.initial_delay_s")
+    _fixed(cfg, "session.imu_capture_s")
+    _fixed(cfg, "session.calibration_s")
+    _fixed(cfg, "session.recalibrate")
+    _fixed(cfg, "session.task_walk_s")
+    _fixed(cfg, "session.trial_walk_s")
     speak_questions(cfg)  # checks session.clarify, and that espeak-ng is there when asked to speak
-    _bool(cfg, "ui.progress")
+    _fixed(cfg, "ui.progress")
     if OmegaConf.select(cfg, "debug.sigkill_after_records") is not None:
         _int(cfg, "debug.sigkill_after_records", 1)
     # track
-    _int(cfg, "track.laps", 1, 100)
+    _fixed(cfg, "track.laps")
     tasks = _get(cfg, "track.tasks")
     if not tasks:
         raise ConfigError("`track.tasks` is empty: list at least one task.")
@@ -282,9 +285,9 @@ def validate(cfg: DictConfig) -> None:
         _choice(cfg, f"track.tasks.{i}.name", TRACK_TASKS)
         _choice(cfg, f"track.tasks.{i}.environment", ENVIRONMENTS)
     # hardware
-    _num(cfg, "hardware.scale_max_pct", 0.0, SCALE_MAX_PCT, open_lo=True)
-    _num(cfg, "hardware.delay_max_s", 0.0, DELAY_MAX_S, open_lo=True)
-    _num(cfg, "hardware.imu_rate_hz", 1.0, 2000.0)
+    _fixed(cfg, "hardware.scale_max_pct")
+    _fixed(cfg, "hardware.delay_max_s")
+    _fixed(cfg, "hardware.imu_rate_hz")
     if _get(cfg, "hardware.kind") in ("mock", "exo"):
         _validate_device(cfg)
     # participant: one id rule for everyone, since the id names a directory in the store
@@ -333,8 +336,8 @@ def _validate_device(cfg: DictConfig) -> None:
     """The full device path: every limit the control loop and the motors rely on. The device
     layer checks the safety limits again when it is built (defence in depth)."""
 
-    rate_hz = _num(cfg, "hardware.rate_hz", MIN_RATE_HZ, MAX_RATE_HZ)
-    _bool(cfg, "hardware.realtime")
+    rate_hz = _fixed(cfg, "hardware.rate_hz")
+    _fixed(cfg, "hardware.realtime")
     if cfg.hardware.kind == "exo" and not cfg.hardware.realtime:
         # Accelerated time ticks as fast as the CPU allows: on real motors that is not a control loop.
         raise ConfigError(
@@ -343,25 +346,25 @@ def _validate_device(cfg: DictConfig) -> None:
         )
     _validate_loop(cfg)
     _choice(cfg, "hardware.can.interface", ("socketcan",) if cfg.hardware.kind == "exo" else ("virtual",))
-    _num(cfg, "hardware.mass_kg", 20.0, 200.0)
-    _num(cfg, "hardware.can.reply_timeout_s", *REPLY_TIMEOUT_RANGE_S)
+    _fixed(cfg, "hardware.mass_kg")
+    _fixed(cfg, "hardware.can.reply_timeout_s")
     log = OmegaConf.select(cfg, "hardware.can.log")
     if log is not None and (not isinstance(log, str) or not CAN_LOG_NAME.fullmatch(log)):
         raise ConfigError(
             f"`hardware.can.log` = {log!r}: give a file name (written inside the run directory) ending in "
             ".blf, .asc or .log, or null for no log."
         )
-    _int(cfg, "hardware.can.bitrate", 10_000, 1_000_000)
+    _fixed(cfg, "hardware.can.bitrate")
     # the motor model: MIT-mode ranges as the firmware defines them
     _pair(cfg, "motor.p_range_rad", -100.0, 100.0, "rad")
     _pair(cfg, "motor.v_range_rad_s", -100.0, 100.0, "rad/s")
     _pair(cfg, "motor.kp_range", 0.0, 1000.0, "")
     _pair(cfg, "motor.kd_range", 0.0, 10.0, "")
     t_lo, t_hi = _pair(cfg, "motor.t_range_nm", -100.0, 100.0, "N·m")
-    _int(cfg, "motor.temperature_offset_c", 0, 100)
-    _num(cfg, "motor.max_temperature_c", *TEMPERATURE_CUTOFF_RANGE_C)
+    _fixed(cfg, "motor.temperature_offset_c")
+    _fixed(cfg, "motor.max_temperature_c")
     rating_nm = min(abs(t_lo), abs(t_hi))
-    limit = _num(cfg, "hardware.safety.torque_limit_nm", 0.0, HARD_TORQUE_LIMIT_NM, open_lo=True)
+    limit = _fixed(cfg, "hardware.safety.torque_limit_nm")
     if limit > rating_nm:
         raise ConfigError(
             f"`hardware.safety.torque_limit_nm` = {limit} exceeds the motor's torque range "
@@ -369,8 +372,8 @@ def _validate_device(cfg: DictConfig) -> None:
         )
     # the watchdog must span at least two ticks, or one late tick faults the device
     _num(cfg, "hardware.safety.watchdog_s", 2.0 / rate_hz, WATCHDOG_MAX_S)
-    _num(cfg, "hardware.safety.fade_s", 0.0, FADE_MAX_S)
-    _num(cfg, "hardware.safety.ramp_s", 0.0, RAMP_MAX_S)
+    _fixed(cfg, "hardware.safety.fade_s")
+    _fixed(cfg, "hardware.safety.ramp_s")
     _num(cfg, "hardware.controller.lowpass_hz", 0.1, min(100.0, rate_hz / 2.0))
     motors = _get(cfg, "hardware.motors")
     if not (OmegaConf.is_list(motors) or isinstance(motors, list)) or len(motors) != 2:
@@ -388,24 +391,22 @@ def _validate_device(cfg: DictConfig) -> None:
 def _validate_loop(cfg: DictConfig) -> None:
     """The control-loop process: where it runs, its real-time request, the timeouts either side
     uses to notice the other has died."""
-    if not _bool(cfg, "hardware.loop.process") and cfg.hardware.kind == "exo":
+    if not _fixed(cfg, "hardware.loop.process") and cfg.hardware.kind == "exo":
         raise ConfigError(
             "`hardware.loop.process` = false with `hardware=exo`: on the real exoskeleton the control loop runs "
             "in its own process, so nothing the session does can hold up a tick or leave torque on after a crash."
         )
-    _int(cfg, "hardware.loop.priority", 0, 99)
-    _int(cfg, "hardware.loop.nice", -20, 19)
+    _fixed(cfg, "hardware.loop.priority")
+    _fixed(cfg, "hardware.loop.nice")
     cpu = _get(cfg, "hardware.loop.cpu")
     if cpu is not None:
         _int(cfg, "hardware.loop.cpu", 0, (os.cpu_count() or 1) - 1)
-    _bool(cfg, "hardware.loop.lock_memory")
-    _bool(cfg, "hardware.loop.gc_freeze")
-    # At least a few heartbeats (10 ms apart) and a few ticks; at most what a wearer should
-    # walk with assistance nobody is watching. A session's own Python work can hold the GIL (and
-    # so its heartbeat thread) for ~0.5 s (an import, a large collection): hence the 2 s default.
-    _num(cfg, "hardware.loop.session_timeout_s", 0.05, 5.0)
-    _num(cfg, "hardware.loop.loop_timeout_s", 0.05, 2.0)
-    _probability(cfg, "hardware.loop.warn_missed_rate")
+    _fixed(cfg, "hardware.loop.lock_memory")
+    _fixed(cfg, "hardware.loop.gc_freeze")
+    # the heartbeat timeouts' bounds, and why: exorun.app.ranges
+    _fixed(cfg, "hardware.loop.session_timeout_s")
+    _fixed(cfg, "hardware.loop.loop_timeout_s")
+    _fixed(cfg, "hardware.loop.warn_missed_rate")
 
 
 def _participant_id(cfg: DictConfig) -> str:
@@ -451,7 +452,7 @@ def _validate_simulated_user(cfg: DictConfig) -> None:
     from exorun.sim.intent import SpeechSettings
     from exorun.sim.rating import PerceptionSettings
 
-    _int(cfg, "user.patience_iterations", 1, 100)
+    _fixed(cfg, "user.patience_iterations")
     for name in ("user.preferences", "user.body", "user.body.task_lean_deg", "user.perception", "user.speech"):
         _section(cfg, name)
     for task in _get(cfg, "user.preferences"):
@@ -460,9 +461,9 @@ def _validate_simulated_user(cfg: DictConfig) -> None:
     _settings_section(cfg, "user.perception", PerceptionSettings)
     _settings_section(cfg, "user.speech", SpeechSettings)
     _choice(cfg, "participant.speech_split", ("heldout", "dev", "all"))
-    _num(cfg, "user.body.resting_tilt_deg", -30.0, 30.0)
-    _num(cfg, "user.body.sway_deg", 0.0, 10.0)
-    _num(cfg, "user.body.acc_noise_mps2", 0.0, 5.0)
+    _fixed(cfg, "user.body.resting_tilt_deg")
+    _fixed(cfg, "user.body.sway_deg")
+    _fixed(cfg, "user.body.acc_noise_mps2")
     for task in _get(cfg, "user.body.task_lean_deg"):
         _num(cfg, f"user.body.task_lean_deg.{task}", -30.0, 30.0)
 
@@ -513,7 +514,7 @@ def check_objective(cfg: DictConfig) -> Objective:
             f"<lap>.<metric>, <lap> one of {laps}, <metric> one of {', '.join(names)} "
             f"(e.g. objective.metric=lap_last.{names[0]})."
         )
-    if not study and lap != "lap_last" and int(lap[4:]) > _int(cfg, "track.laps", 1, 100):
+    if not study and lap != "lap_last" and int(lap[4:]) > _fixed(cfg, "track.laps"):
         raise ConfigError(
             f"`objective.metric` = {metric!r}: the session walks {cfg.track.laps} lap(s); "
             "use lap_last or a lap up to it."

@@ -1,5 +1,6 @@
 """The `exorun` command's front door: answers what needs no composition — `--help`, an unknown
-config choice — before Hydra, torch or MLflow are imported, then hands over to exorun.app.cli.
+config choice, a value its own key's check refuses (exorun.app.precheck) — before Hydra, torch or
+MLflow are imported, then hands over to exorun.app.cli.
 
 Importing Hydra and the composition root costs a second or more on a small board; `exorun --help`
 and a typo in `framework=f9` should not. Everything else (composition, validation, running) is
@@ -12,6 +13,7 @@ import sys
 from pathlib import Path
 
 from exorun.app.groups import conf_dir, groups, unknown_choice
+from exorun.app.precheck import refused_value
 
 
 def help_text(root: Path) -> str:
@@ -86,7 +88,9 @@ def main() -> None:
     if argv in (["--help"], ["-h"]):
         sys.stdout.write(help_text(root))
         return
-    problem = non_finite(argv) or (unknown_choice(argv, root) if root.is_dir() else None)
+    problem = non_finite(argv)
+    if problem is None and root.is_dir():
+        problem = unknown_choice(argv, root) or refused_value(argv, root)
     if problem is not None:
         sys.stderr.write(f"exorun: ConfigError: {problem}\n")
         sys.exit(2)

@@ -18,11 +18,11 @@ Scale and delay share one 2-D grid because a rating depends on both at once.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.special import ndtr
 
 from exorun.safety import DELAY_MAX_S, SCALE_MAX_PCT
 
@@ -33,19 +33,28 @@ _EDGES = np.arange(1, LIKERT_MAX) + 0.5  # rating k covers latent + noise in [k 
 # The normal CDF by linear interpolation of a table, indexed directly: ≈ 5× faster than scipy's
 # ndtr on a belief grid and within 5e-7 of it (steps of 1/256 SD); constant beyond ±8 SD.
 _STEPS_PER_SD = 256.0
-_PHI = ndtr(np.linspace(-8.0, 8.0, 4097))
-_DPHI = np.diff(_PHI)
+
+
+@functools.cache
+def _cdf_table() -> tuple[Array, Array]:
+    """The table and its steps, made on first use: scipy costs ≈ 0.3 s to import, which checking a
+    config (`framework=f4 framework.…=` at the front door) should not wait for."""
+    from scipy.special import ndtr
+
+    phi = ndtr(np.linspace(-8.0, 8.0, 4097))
+    return phi, np.diff(phi)
 
 
 def normal_cdf(z: Array) -> Array:
+    phi, dphi = _cdf_table()
     x = np.asarray(z, dtype=float) + 8.0  # a new array: the rest works in place
     x *= _STEPS_PER_SD
-    np.clip(x, 0.0, len(_DPHI) - 1e-9, out=x)
+    np.clip(x, 0.0, len(dphi) - 1e-9, out=x)
     i = x.astype(np.intp)
     x -= i  # the fraction of a step
-    out = _DPHI[i]
+    out = dphi[i]
     out *= x
-    out += _PHI[i]
+    out += phi[i]
     return out
 
 

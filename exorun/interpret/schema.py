@@ -6,10 +6,9 @@ and every reply passes `validate_interpretation` before a policy may read it.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import asdict, dataclass
 from typing import Any
-
-import jsonschema
 
 PARAMETERS = ("scale", "delay", "both", "none")
 DIRECTIONS = ("increase", "decrease", "none")
@@ -51,7 +50,14 @@ INTERPRETATION_SCHEMA: dict[str, Any] = {
     },
 }
 
-_VALIDATOR = jsonschema.Draft202012Validator(INTERPRETATION_SCHEMA)
+
+@functools.cache
+def _validator() -> Any:
+    """Made on first use: jsonschema costs ≈ 0.1 s to import, which the front door's check of a
+    config (it imports the framework settings, which name this schema's fields) should not pay."""
+    import jsonschema
+
+    return jsonschema.Draft202012Validator(INTERPRETATION_SCHEMA)
 
 
 @dataclass(frozen=True)
@@ -74,7 +80,7 @@ def schema_errors(reply: Any) -> list[str]:
     """Human-readable schema violations of a raw reply (empty when valid)."""
     return [
         f"{'/'.join(map(str, e.absolute_path)) or '<root>'}: {e.message}"
-        for e in sorted(_VALIDATOR.iter_errors(reply), key=lambda e: list(e.absolute_path))
+        for e in sorted(_validator().iter_errors(reply), key=lambda e: list(e.absolute_path))
     ]
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, replace
+from dataclasses import replace
 from typing import TYPE_CHECKING
 
 import exorun.interpret.nlp.lexicon as lx
@@ -17,10 +17,9 @@ from exorun.interpret.nlp.meaning import read_clause
 from exorun.interpret.nlp.numbers import amounts
 from exorun.interpret.nlp.reading import Reading, combine
 from exorun.interpret.nlp.text import clauses, load_pipeline, tokenise
-from exorun.interpret.rules import PitchThresholds, RulesSettings, exertion_for, read_context
+from exorun.interpret.rules import PitchThresholds, exertion_for, read_context
 from exorun.interpret.schema import validate_interpretation
 from exorun.interpret.values import propose_values
-from exorun.settings import Wiring, boolean, number
 
 if TYPE_CHECKING:
     from exorun.interpret.nlp.embedding import SentenceEncoder
@@ -158,24 +157,3 @@ def _readable(transcript: str) -> tuple[str, list[str]]:
         notes.append(f"transcript cut to its first {MAX_TRANSCRIPT_CHARS} of {len(clean)} characters")
         clean = clean[:MAX_TRANSCRIPT_CHARS]
     return clean, notes
-
-
-@dataclass(frozen=True, kw_only=True)
-class NlpSettings(RulesSettings):
-    """`model=nlp`: the rules' pitch thresholds, and how sure a reading must be to act on."""
-
-    KIND = "nlp"
-
-    min_confidence: float = number(0.0, 1.0)  # below this the reading is "none", with a question to ask
-    wordnet: bool = boolean()  # widen the seed concepts with the WordNet-derived table
-    embedding: bool = boolean()  # a sentence-embedding head's second opinion on unsure readings
-    embedding_gate: float = number(0.0, 1.0)  # readings at least this confident never consult the head
-
-    def build(self, wiring: Wiring) -> NlpInterpreter:  # type: ignore[override]
-        return NlpInterpreter(
-            PitchThresholds(self.slope_deg, self.gentle_deg, self.moderate_deg, self.steep_deg),
-            min_confidence=self.min_confidence,
-            use_wordnet=self.wordnet,
-            embedding=self.embedding,
-            embedding_gate=self.embedding_gate,
-        )
