@@ -22,6 +22,9 @@ defaults:
   - override hydra/hydra_logging: exorun_console
 
 seed: 0
+# Threads of numpy's BLAS, OpenMP and torch in a session's process (exorun/app/threads.py): one, so
+# that sweep and study workers do not oversubscribe a small machine's cores; null: the libraries' own.
+threads: 1
 # Path of an earlier run directory to resume (see README "Resuming a killed session").
 resume: null
 # With a protocol: run it on N simulated participants drawn from its population model.

@@ -29,6 +29,7 @@ BAD = [
     ([], "track.laps=0"),
     ([], "seed=-1"),
     ([], "seed=x"),
+    ([], "threads=0"),
     (["hardware=mock"], "hardware.safety.torque_limit_nm=500"),
     (["hardware=mock"], "hardware.loop.priority=120"),
     (["hardware=mock"], "hardware.rate_hz=5"),

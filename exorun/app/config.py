@@ -261,6 +261,8 @@ def validate(cfg: DictConfig) -> None:
         _choice(cfg, key, allowed)
     parts = {name: settings(cfg, name) for name in COMPONENTS}
     _fixed(cfg, "seed")
+    if "threads" in cfg:  # a run recorded before the key existed resumes with the libraries' defaults
+        _fixed(cfg, "threads")
     if cfg.tracking.kind == "mlflow" and "mode" in cfg.tracking:  # runs from before the key existed resume
         _choice(cfg, "tracking.mode", TRACKING_MODES)
     check_tracking_uri(cfg)  # transcripts leave the machine only with tracking.allow_remote=true

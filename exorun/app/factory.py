@@ -17,6 +17,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from exorun.app.config import clarify_settings, settings, speak_questions, user_day
 from exorun.app.sync_cli import SYNC_COMMAND
+from exorun.app.threads import apply as apply_threads
 from exorun.frameworks.base import Policy
 from exorun.interpret.base import Interpreter
 from exorun.records.store import ParticipantStore
@@ -203,6 +204,7 @@ def resolve_uri(uri: str, launch_dir: Path) -> str:
 
 
 def build_components(cfg: DictConfig, run_dir: Path, launch_dir: Path, parent_tracker: Any = None) -> Components:
+    apply_threads(cfg.get("threads"))  # before anything starts a thread pool
     world = build_world(cfg) if needs_world(cfg) else None
     if world is not None and cfg.hardware.kind == "mock":
         # The person feels the torque the simulated motors deliver: a board on the world, made before

@@ -38,6 +38,7 @@ def _integer(lo: int, hi: int | None = None) -> Check:
 
 FIXED: dict[str, Check] = {
     "seed": _integer(0),
+    "threads": lambda key, value: None if value is None else check_integer(key, value, 1, 256),
     # session
     "session.initial_scale_pct": _number(0.0, SCALE_MAX_PCT),
     "session.initial_delay_s": _number(0.0, DELAY_MAX_S),
