@@ -105,6 +105,8 @@ def test_it_never_refuses_the_values_the_shipped_configs_hold(context: list[str]
     [
         ["protocol=pilot", "bandit.no_such_key=1"],  # a protocol chooses its sessions' options itself
         ["--config-dir", "/elsewhere", "bandit.alpha=-1"],  # another folder may change the group
+        ["--cfg", "job", "bandit.alpha=-1"],  # printing the config is not running it
+        ["hydra.searchpath=[file:///x]", "bandit.alpha=-1"],
         ["bandit.alpha=${oc.env:ALPHA}"],  # an interpolation: only the composed config knows it
         ["bandit.scale_arms=[1,2]"],  # a list
         ["bandit.alpha=-1,0.5"],  # a sweep: each job is checked when the sweep composes it
@@ -129,3 +131,7 @@ def test_the_front_door_answers_without_importing_hydra() -> None:
     assert "exit 2 []" in out.stdout
     assert "`bandit.alpha` = -1 is out of range" in out.stderr
     assert "Traceback" not in out.stderr
+
+
+def test_a_sweep_is_refused_early_too() -> None:
+    assert "out of range" in (refused_value(["-m", "bandit.alpha=-1", "seed=0,1"], ROOT) or "")

@@ -24,8 +24,9 @@ from typing import Any
 from exorun.errors import ConfigError
 
 COMPONENTS = ("framework", "bandit", "model", "camera", "asr")  # exorun.app.config.COMPONENTS
-# Options that change where the config comes from or what it is: Hydra alone can judge then.
-ELSEWHERE = ("--config-dir", "-cd", "--config-path", "-cp", "--config-name", "-cn", "hydra.searchpath")
+# A flag other than these changes where the config comes from (`--config-dir`) or asks Hydra for
+# something other than a run (`--cfg job`, `--info`): Hydra alone decides then.
+RUN_FLAGS = ("-m", "--multirun")
 _INT = re.compile(r"[+-]?\d+")
 _FLOAT = re.compile(r"[+-]?(\d+\.\d*|\.\d+|\d+)([eE][+-]?\d+)?|[+-]?\d+\.?\d*[eE][+-]?\d+")
 _PLAIN = re.compile(r"[A-Za-z0-9_.+\-]+")
@@ -36,7 +37,7 @@ _BASE = re.compile(r"^defaults:\s*\n\s*-\s*([\w-]+)\s*$", re.MULTILINE)
 
 def refused_value(argv: list[str], root: Path) -> str | None:
     """The message of the first `key=value` whose own check refuses it, else None."""
-    if any(a.lstrip("+~").startswith(ELSEWHERE) for a in argv):
+    if any((a.startswith("-") and a not in RUN_FLAGS) or a.lstrip("+~").startswith("hydra.searchpath") for a in argv):
         return None
     pairs = [a.partition("=") for a in argv if not a.startswith(("-", "+", "~")) and "=" in a]
     choices = dict(_defaults(root))
