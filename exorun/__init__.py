@@ -7,7 +7,13 @@ From Python: `exorun.run_session(overrides)`, `exorun.run_study(protocol, overri
 
 from __future__ import annotations
 
+import os
 from typing import Any
+
+# MLflow 3 sends usage telemetry to its vendor unless told not to. A lab's runs stay on its own
+# machines (docs/privacy.md): off in every exorun process and the sync worker it starts, unless
+# someone sets the variable themselves.
+os.environ.setdefault("MLFLOW_DISABLE_TELEMETRY", "true")
 
 __version__ = "0.1.0"
 _API = ("compose_config", "run_session", "run_study", "load_run", "load_study")

@@ -1,6 +1,7 @@
 from __future__ import annotations
 
 import copy
+import os
 import shutil
 import subprocess
 import sys
@@ -17,6 +18,11 @@ from exorun.session.session import Session
 
 REPO = Path(__file__).resolve().parent.parent
 CONF = REPO / "conf"
+
+# The background sync worker a session starts exits as soon as its queue is empty (one worker per
+# run, as if it were short-lived), so no test leaves one idling behind; tests/test_sync_worker.py
+# sets a longer idle time where a test needs a worker that serves several runs.
+os.environ["EXORUN_SYNC_IDLE_S"] = "0"
 
 
 # Hydra's `compose` takes 0.1-0.3 s on 2 cores (entering `initialize_config_dir` costs well under

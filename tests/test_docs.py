@@ -76,12 +76,17 @@ def test_every_python_path_the_docs_name_exists():
     must still import after a file moves (a stale path is the first thing a newcomer trips on)."""
     import importlib
 
+    from exorun.app.config import MOVED
+
     repo = Path(__file__).resolve().parent.parent
     files = [*repo.glob("*.md"), *repo.glob("docs/*.md"), *repo.rglob("conf/**/*.yaml"), *repo.rglob("exorun/**/*.py")]
     stale = []
     for path in files:
-        for name in set(re.findall(r"\bexorun(?:\.[A-Za-z_]\w*)+", path.read_text())):
+        # not after a dot: `hydra_plugins.exorun.…` is the name Hydra's plugin table is given
+        for name in set(re.findall(r"(?<![\w.])exorun(?:\.[A-Za-z_]\w*)+", path.read_text())):
             if name in NOT_MODULES or any(name.startswith(n + ".") for n in NOT_MODULES):
+                continue
+            if name in MOVED:  # the old path of a moved class, kept so earlier runs resume
                 continue
             parts = name.split(".")
             for cut in range(len(parts), 0, -1):  # the longest importable prefix, then attributes

@@ -12,8 +12,8 @@ from exorun.app.factory import build_interpreter
 from exorun.errors import ConfigError
 from exorun.interpret.base import CLARIFY_KINDS, Exemplar, InterpreterInput
 from exorun.interpret.nlp.interpreter import NlpInterpreter
-from exorun.interpret.nlp.settings import NlpSettings
 from exorun.interpret.nlp.numbers import amounts
+from exorun.interpret.nlp.settings import NlpSettings
 from exorun.interpret.nlp.text import normalise
 from exorun.interpret.rules import RulesInterpreter
 from exorun.interpret.schema import Interpretation, schema_errors

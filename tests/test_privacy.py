@@ -4,7 +4,9 @@ tracking URI off this machine needs `tracking.allow_remote=true`."""
 
 from __future__ import annotations
 
+import os
 import subprocess
+import sys
 import threading
 from collections.abc import Iterator
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
@@ -245,3 +247,17 @@ def test_sweeps_and_exorun_sync_refuse_a_remote_tracking_uri(cli, tmp_path):
         timeout=60,
     )
     assert sync.returncode == 2 and "--allow-remote" in sync.stderr and "Traceback" not in sync.stderr
+
+
+def test_mlflow_telemetry_is_off_in_every_exorun_process_unless_asked_for() -> None:
+    env = {k: v for k, v in os.environ.items() if k != "MLFLOW_DISABLE_TELEMETRY"}
+    code = "import exorun, os; print(os.environ['MLFLOW_DISABLE_TELEMETRY'])"
+    off = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=60)
+    asked = subprocess.run(
+        [sys.executable, "-c", code],
+        capture_output=True,
+        text=True,
+        env={**env, "MLFLOW_DISABLE_TELEMETRY": "false"},
+        timeout=60,
+    )
+    assert (off.stdout.strip(), asked.stdout.strip()) == ("true", "false")

@@ -6,7 +6,8 @@ uri: sqlite:///outputs/mlflow.db
 # run's artifacts, interactions.jsonl with every transcript among them: opt in explicitly.
 allow_remote: false
 experiment: exorun
-# auto: a single simulated session is logged after it ends by a detached `exorun-sync`
-# process (importing mlflow costs more than such a session computes); sweeps, studies and
+# auto: a single simulated session is logged after it ends by the store's sync worker, a detached
+# `exorun-sync --worker` process (importing mlflow costs more than such a session computes, so
+# one worker serves many sessions; docs/tracking.md); sweeps, studies and
 # real participants are logged live by a worker thread. Force either with foreground|background.
 mode: auto

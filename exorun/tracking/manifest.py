@@ -1,13 +1,14 @@
 """The files that tie a run directory to MLflow: the manifest a sync logs the run from
 (`mlflow.json`), the run's id (`mlflow_run_id`), the marker that MLflow has all of it
-(`mlflow_sync.json`), and the test-only kill points of a sync. Shared by the in-process
-tracker and the background sync, so neither imports the other's module for them."""
+(`mlflow_sync.json`, with what the sync cost), and the test-only kill points of a sync. Shared
+by the in-process tracker and the background sync, so neither imports the other's module for them."""
 
 from __future__ import annotations
 
 import os
 import re
 import signal
+from collections.abc import Mapping
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any, Protocol
@@ -96,6 +97,20 @@ def check_sync_marker(done: dict[str, Any]) -> list[Problem]:
     ]
     if not problems and done["status"] not in MANIFEST_STATUSES:
         problems.append(Problem("status", f"{done['status']!r} is not one of {', '.join(MANIFEST_STATUSES)}"))
+    if "sync" in done:
+        problems += _check_sync_cost(done["sync"])
+    return problems
+
+
+def _check_sync_cost(sync: Any) -> list[Problem]:
+    """The `sync` figures a separate sync process adds (see `mark_synced`)."""
+    if not isinstance(sync, dict):
+        return [Problem("sync", "should be an object")]
+    problems = [Problem(f"sync.{key}", "should be a string") for key in ("by",) if not isinstance(sync.get(key), str)]
+    for key in ("cpu_s", "wall_s"):
+        value = sync.get(key)
+        if isinstance(value, bool) or not isinstance(value, int | float) or value < 0:
+            problems.append(Problem(f"sync.{key}", "should be a number of seconds, at least 0"))
     return problems
 
 
@@ -110,16 +125,27 @@ def read_sync_marker(run_dir: Path) -> dict[str, Any] | None:
         raise CorruptFileError(f"{exc} `exorun-sync {run_dir}` logs the run again and rewrites it.") from None
 
 
-def mark_synced(run_dir: Path, run_id: str | None, status: str, uri: str, iterations: int) -> dict[str, Any]:
+def mark_synced(
+    run_dir: Path,
+    run_id: str | None,
+    status: str,
+    uri: str,
+    iterations: int,
+    sync: Mapping[str, Any] | None = None,
+) -> dict[str, Any]:
     """`mlflow_sync.json`: MLflow has the whole run (`exorun-sync DIR` skips it). Written last,
-    once MLflow has everything, so a kill before it leaves the run pending, never falsely done."""
+    once MLflow has everything, so a kill before it leaves the run pending, never falsely done.
+    `sync`: what logging the run cost the process that did it, when that was not the session
+    (`by`, `pid`, `cpu_s`, `wall_s`, `runs`: docs/records.md)."""
     kill_point("before_mark_synced")
-    done = {
+    done: dict[str, Any] = {
         "run_id": run_id,
         "status": status,
         "uri": uri,
         "iterations": iterations,
         "synced_at": datetime.now(UTC).isoformat(timespec="milliseconds"),
     }
+    if sync is not None:
+        done["sync"] = dict(sync)
     write_json_atomic(run_dir / DONE, done)
     return done

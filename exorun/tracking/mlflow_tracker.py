@@ -52,9 +52,9 @@ _prefetch: threading.Thread | None = None
 
 
 def prefetch_mlflow() -> None:
-    """Start importing mlflow (≈1.2 s with its SQLite store) on a background thread now, so
-    it overlaps building the session; every later mlflow import waits for this one (two
-    threads importing mlflow at once can see a half-initialised module)."""
+    """Start importing mlflow (≈2.5 s of CPU with its SQLite store, mlflow 3) on a background
+    thread now, so it overlaps building the session; every later mlflow import waits for this
+    one (two threads importing mlflow at once can see a half-initialised module)."""
     global _prefetch
     if _prefetch is None:
         _prefetch = threading.Thread(target=_import_mlflow, name="exorun-mlflow-import", daemon=True)
@@ -380,7 +380,7 @@ class ParentRun:
 
 class MlflowTracker:
     """Every MLflow call runs on one worker thread, in order, so the session never waits on
-    the tracking backend (import ≈0.7 s, SQLite commits, HTTP); `finish` drains the queue.
+    the tracking backend (import ≈2.5 s, SQLite commits, HTTP); `finish` drains the queue.
 
     `start(..., resumed=True)` reopens the run this directory logged to before (a resumed
     session, `exorun-sync`) and repairs it: see the module docstring."""
@@ -421,6 +421,10 @@ class MlflowTracker:
         # A resumed run: the metric steps it already has, per key (fetched on first use), so
         # nothing is sent twice. None for a fresh session's run: it has nothing yet.
         self._have: dict[str, set[int]] | None = None
+        # This tracker created the run (also a resumed one whose run was not found, e.g. a sync of a
+        # run never logged): the store holds only what this tracker sent, which `_have` already
+        # knows, so nothing is asked of the store (≈40 % of a warm sync's CPU for a new run).
+        self._created = False
         self._resumed = False
         self._queue: queue.Queue[Callable[[], None] | None] = queue.Queue()
         self._client: Any = None
@@ -543,6 +547,7 @@ class MlflowTracker:
             return
         run = client.create_run(self._experiment_id, run_name=self.run_name, tags=tags)
         self.run_id = run.info.run_id
+        self._created = True
         _write_atomic(self.run_dir / RUN_ID_FILE, self.run_id)
         kill_point("after_create_run")
         self._log_params(client, self.params)
@@ -600,7 +605,8 @@ class MlflowTracker:
         for metric in batch:
             key, step = metric[0], metric[3]
             if key not in self._have:
-                self._have[key] = {m.step for m in client.get_metric_history(self.run_id, key)}
+                history = () if self._created else client.get_metric_history(self.run_id, key)
+                self._have[key] = {m.step for m in history}
             if step not in self._have[key]:
                 self._have[key].add(step)
                 out.append(metric)
@@ -612,7 +618,7 @@ class MlflowTracker:
         # since (a killed session's interactions.jsonl): send only what is missing or differs
         # in size. A directory goes as a whole; its files that did not change are overwritten
         # with themselves.
-        have = self._artifact_sizes(client) if self._have is not None else {}
+        have = self._artifact_sizes(client) if self._have is not None and not self._created else {}
         # The overrides go with every run that has them, whatever `artifacts` a caller set: with
         # config.yaml they say how to launch the run again.
         for name in dict.fromkeys((*self.artifacts, OVERRIDES_FILE)):

@@ -1,17 +1,19 @@
-"""Logging a run to MLflow from its files, in a process of its own.
+"""Logging a run to MLflow from its files, in a process other than the session's.
 
-`import mlflow` plus opening its SQLite store costs ≈1.2 s of CPU per process, about twice
-what a decision-level simulated session computes. With `tracking.mode=background` the
-session process never imports mlflow: it writes a manifest (`mlflow.json`) beside its
-records and, when it ends, starts a detached `exorun-sync --quiet RUN_DIR` (`exorun.app.sync_cli`) that
-logs the finished run through the same `MlflowTracker` the foreground mode uses. The JSONL
-records are the source of truth either way, so `exorun-sync RUN_DIR` can (re-)log any run:
-one whose background logging failed, or one killed before it could start it.
+`import mlflow` plus opening its SQLite store costs ≈2.5 s of CPU a process (mlflow 3), more
+than a decision-level simulated session computes. With `tracking.mode=background` the session
+process never imports mlflow: it writes a manifest (`mlflow.json`) beside its records and, when
+it ends, hands the run to the store's sync worker (`exorun.tracking.worker`): one long-lived
+`exorun-sync --worker` process that logs many sessions' runs through the same `MlflowTracker` the
+foreground mode uses, so the import is paid once per worker, not once per session. The JSONL
+records are the source of truth either way, so `exorun-sync RUN_DIR` can (re-)log any run: one
+whose background logging failed, or one killed before it could hand it over.
 
 Syncing is idempotent and repairs what a kill left half done: it reopens the run named in
 `mlflow_run_id` (or, if a kill came before that file was written, the run with the session's
 `session_id` tag), sends only the params, tags, metric steps and artifacts the run lacks,
-sets the terminal status last, and only then writes `mlflow_sync.json`. Two syncs of one run
+sets the terminal status last, and only then writes `mlflow_sync.json`, with what the sync
+cost the process that did it (`sync`: its CPU and wall seconds). Two syncs of one run
 directory take turns (an `flock` on the directory), so they never create two runs for it.
 Every file read back here (`mlflow.json`, `mlflow_sync.json`, `mlflow_run_id`, the records)
 is validated; a damaged one is a `CorruptFileError` naming it, which `exorun-sync` prints as
@@ -23,8 +25,7 @@ from __future__ import annotations
 import contextlib
 import fcntl
 import os
-import subprocess
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -41,11 +42,12 @@ from exorun.tracking.manifest import (
     read_run_id,
     write_manifest,
 )
+from exorun.tracking.worker import Handover, hand_over, note, spool_dir
 
 
 class BackgroundTracker:
-    """`tracking.mode=background`: nothing on the session's path but two small JSON writes
-    and one `Popen` at the end."""
+    """`tracking.mode=background`: nothing on the session's path but a few small file writes
+    and, when no sync worker is alive for the store, one `Popen` at the end."""
 
     def __init__(
         self,
@@ -66,7 +68,14 @@ class BackgroundTracker:
         self.tags = dict(tags)
         self.run_name = run_name
         self.launch_dir: Path | None = launch_dir
-        self.pid: int | None = None
+        self.handover: Handover | None = None
+        self.error: OSError | None = None
+        self.where = run_dir  # what `finish` was writing when it failed
+
+    @property
+    def pid(self) -> int | None:
+        """The sync worker that logs this run (None until the session has ended)."""
+        return self.handover.pid if self.handover is not None else None
 
     def start(self, session_id: str, resumed: bool = False) -> None:
         self.tags["session_id"] = session_id
@@ -77,28 +86,44 @@ class BackgroundTracker:
     def log_lap(self, lap: int, metrics: Mapping[str, Any]) -> None: ...
 
     def finish(self, status: str, summary: dict[str, Any] | None = None) -> None:
-        if self.pid is not None:
+        if self.handover is not None or self.error is not None:
             return
-        write_manifest(self, status)
-        self.pid = spawn_sync(self.run_dir, self.sync_command)
+        assert self.launch_dir is not None
+        spool = spool_dir(self.uri, self.launch_dir)
+        # A full disk, say: the session's records are complete, only MLflow waits. Where it failed
+        # is kept, as a failed write often carries no file name.
+        try:
+            self.where = self.run_dir
+            write_manifest(self, status)
+            self.where = spool
+            self.handover = hand_over(self.run_dir, spool, self.sync_command)
+        except OSError as exc:
+            self.error = exc
+            return
+        h = self.handover
+        note(self.run_dir, f"queued for the sync worker (pid {h.pid}, {'started for it' if h.started else 'running'})")
 
     def describe(self) -> str:
-        return f"MLflow: logging this run in the background (pid {self.pid}) to {self.uri}; log {self.run_dir / LOG}"
-
-
-def spawn_sync(run_dir: Path, command: Sequence[str]) -> int:
-    """`command --quiet RUN_DIR` as a detached child in its own session: it outlives exorun and
-    ignores the terminal's ^C."""
-    with open(run_dir / LOG, "ab") as log:
-        proc = subprocess.Popen(
-            [*command, "--quiet", str(run_dir)],
-            stdin=subprocess.DEVNULL,
-            stdout=log,
-            stderr=log,
-            start_new_session=True,
-            close_fds=True,
-        )
-    return proc.pid
+        if self.error is not None:
+            exc = self.error
+            where = f" ({exc.filename or self.where})"
+            return (
+                f"MLflow: the run could not be handed to the background sync: {exc.strerror or exc}{where}. Its "
+                f"records are complete in {self.run_dir}; once that is fixed (a full disk: free some space), log "
+                f"it with `exorun-sync {self.run_dir}`"
+            )
+        h = self.handover
+        if h is None:
+            return f"MLflow: the run will be logged in the background to {self.uri} when the session ends"
+        if h.started:
+            worker = "by a new sync worker"
+        else:
+            runs, cpu = h.figures.get("runs"), h.figures.get("cpu_s")
+            served = f"{runs} run{'' if runs == 1 else 's'}"
+            so_far = f" ({served} and {cpu:.1f} s CPU so far)" if isinstance(cpu, int | float) else ""
+            worker = f"by the sync worker already running{so_far}"
+        log = self.run_dir / LOG
+        return f"MLflow: logging this run in the background (pid {h.pid}) to {self.uri}, {worker}; log {log}"
 
 
 @contextlib.contextmanager
@@ -114,9 +139,12 @@ def run_lock(run_dir: Path) -> Iterator[None]:
         os.close(fd)  # releases the lock
 
 
-def sync_run(run_dir: Path, uri: str | None = None) -> dict[str, Any]:
+def sync_run(
+    run_dir: Path, uri: str | None = None, cost: Callable[[], Mapping[str, Any]] | None = None
+) -> dict[str, Any]:
     """Log (or complete, or repair) the run in `run_dir` from its files; returns what
-    `mlflow_sync.json` says. A damaged file is a `CorruptFileError`, an unusable store a
+    `mlflow_sync.json` says. `cost`: called once MLflow has the run, what the sync cost this
+    process (its `sync` figures). A damaged file is a `CorruptFileError`, an unusable store a
     `StoreError` (both `ExorunError`); MLflow failing otherwise is a `RuntimeError`."""
     from exorun.metrics.episodes import per_lap_metrics
     from exorun.records.validate import read_interactions
@@ -148,7 +176,7 @@ def sync_run(run_dir: Path, uri: str | None = None) -> dict[str, Any]:
         if not tracker.complete:
             why = tracker.error or "it did not finish within 10 minutes"
             raise RuntimeError(f"MLflow logging of {run_dir} failed: {why}") from tracker.error
-        return mark_synced(run_dir, tracker.run_id, status, uri, len(records))
+        return mark_synced(run_dir, tracker.run_id, status, uri, len(records), cost() if cost else None)
 
 
 def _load_config(path: Path) -> Any:
