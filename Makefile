@@ -9,8 +9,10 @@ run: install
 test:
 	bash scripts/test.sh
 
-bench:
+bench:  # every script records its headline rows; bench/table.py prints them as one table at the end
+	python3 bench/table.py --clear
 	python3 bench/bench_foundation.py
+	python3 bench/bench_tracking.py
 	python3 bench/bench_policy.py
 	python3 bench/bench_studies.py
 	python3 bench/bench_vlm.py
@@ -21,6 +23,7 @@ bench:
 	python3 bench/bench_startup.py
 	python3 bench/bench_sweep.py
 	python3 bench/bench_analysis.py --cohorts 3 30 --repeats 3  # --cohorts 100: ~6 min more (the reference)
+	python3 bench/table.py
 
 lint:
 	python3 -m ruff check . && python3 -m ruff format --check exorun

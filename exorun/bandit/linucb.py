@@ -49,17 +49,10 @@ class LinUCB:
         if len(arms) and (arms.min() < 0 or arms.max() >= self.n_arms):
             raise ValueError(f"arm indices must lie in [0, {self.n_arms})")
         d = self.n_features
-        # Scatter each row into its arm's block, then one BLAS product gives every arm's
-        # XᵀX at once: (n, arms·d)ᵀ @ (n, d) → (arms·d, d). ~20× faster than an einsum.
-        scattered = np.zeros((len(arms), self.n_arms, d))
-        scattered[np.arange(len(arms)), arms] = X
-        flat = scattered.reshape(len(arms), self.n_arms * d)
-        A = (flat.T @ X).reshape(self.n_arms, d, d)
-        A += self.ridge * np.eye(d)[None]
-        self.b = (flat.T @ rewards).reshape(self.n_arms, d)
-        self.A_inv = np.linalg.inv(A)
-        self.theta = np.einsum("aij,aj->ai", self.A_inv, self.b)
         self.counts = np.bincount(arms, minlength=self.n_arms).astype(np.int64)
+        gram, self.b = per_arm_sums(X, arms, rewards, self.counts)
+        self.A_inv = np.linalg.inv(gram + self.ridge * np.eye(d)[None])
+        self.theta = np.einsum("aij,aj->ai", self.A_inv, self.b)
         return self
 
     def update(self, x: ArrayLike, arm: int, reward: float) -> None:
@@ -90,3 +83,24 @@ class LinUCB:
                 raise ValueError("mask excludes every arm")
             s = np.where(allowed, s, -np.inf)
         return int(np.argmax(s))
+
+
+def per_arm_sums(X: Array, arms: NDArray[np.int64], rewards: Array, counts: NDArray[np.int64]) -> tuple[Array, Array]:
+    """(Σ x xᵀ, Σ r x) of each arm's rows: (n_arms, d, d), (n_arms, d); zeros for an arm without rows.
+
+    One product per arm over its own rows (sorted so each arm's rows are contiguous, the reward
+    as an extra column so XᵀX and Xᵀr come out of the same product). This does n·d² multiply-adds;
+    the earlier scatter into an (n, arms·d) matrix did n_arms times that, mostly on zeros: 1.3–2.6×
+    slower on one thread, and, being one large product that OpenBLAS spreads over its threads,
+    5–25 ms against ≈ 1 ms on two threads of a loaded 2-core machine (bench/bench_foundation.py).
+    """
+    d = X.shape[1]
+    rows = np.empty((len(arms), d + 1))
+    order = np.argsort(arms, kind="stable")
+    rows[:, :d] = X[order]
+    rows[:, d] = rewards[order]
+    sums = np.empty((len(counts), d, d + 1))
+    ends = np.cumsum(counts)
+    for a, (lo, hi) in enumerate(zip(ends - counts, ends, strict=True)):
+        np.dot(rows[lo:hi, :d].T, rows[lo:hi], out=sums[a])
+    return np.ascontiguousarray(sums[:, :, :d]), np.ascontiguousarray(sums[:, :, d])
