@@ -1,82 +1,176 @@
-"""Sweeps: sessions per minute of `exorun -m user=p1,p2,p3 seed=0..3` (12 short simulated sessions),
-with Hydra's own up-front check (every job composed twice: EXORUN_SWEEP_FULL_CHECK=1, the path
-before exorun.app.sweep_check) against exorun's (the first job composed, every config file read
-once per process), on the basic launcher and on joblib with two workers; interleaved repetitions,
-wall and CPU time, and every job's summary compared across the variants (identical results).
+"""Sweeps: sessions per minute of `exorun -m user=p1,p2,p3 seed='range(K)'` (36 short simulated
+sessions by default: track.laps=1, tracking=none), today's path against exorun's.
 
-    python3 bench/bench_sweep.py --repeats 2
+    today                  Hydra's own up-front check (every job composed twice in the sweep's process:
+                           EXORUN_SWEEP_FULL_CHECK=1, also no composition caches), basic launcher
+    today, joblib ×2       the same on hydra/launcher=joblib, n_jobs=2
+    exorun, basic          exorun's check and composition caches (exorun/app/sweep_check.py), basic launcher
+    exorun, pool ×1 / ×2   the same on hydra/launcher=pool (exorun/app/launcher.py), 1 and 2 workers
+
+Whole `exorun -m` processes, start-up included (with 36 sessions the pool's start is amortised as
+in a real sweep; pass --sessions to change it), interleaved repetitions (the order rotated each
+round), wall and CPU time (the sweep's process and every process it waited for, workers included),
+the load printed with every figure, and every job's summary compared across the variants: the
+speed-up counts only if the results are identical. Beside every round it also measures how much
+of the two cores is free (two CPU-bound processes against one: 2.00 on an idle machine): on a
+machine shared with other work that, not the launcher, caps what two workers can gain. Headline
+rows (bench/table.py): the pool with two workers against today, and two workers against one.
+
+    python3 bench/bench_sweep.py                  # 36 sessions, 2 repetitions, all but joblib
+    python3 bench/bench_sweep.py --sessions 24 --repeats 3
+    python3 bench/bench_sweep.py --variants today "today, joblib ×2" "exorun, pool ×2"
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import os
-import resource
-import statistics
+import multiprocessing
+import shutil
 import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
 
-JOBS = ["user=p1,p2,p3", "seed=0,1,2,3", "tracking=none", "track.laps=1", "ui.progress=false"]
-VARIANTS = {
-    "today: full check, basic launcher": ("1", []),
-    "exorun check, basic launcher": ("0", []),
-    "today: full check, joblib ×2": ("1", ["hydra/launcher=joblib", "hydra.launcher.n_jobs=2"]),
-    "exorun check, joblib ×2": ("0", ["hydra/launcher=joblib", "hydra.launcher.n_jobs=2"]),
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import measure
+
+BENCH = "sweep"
+FIXED = ["tracking=none", "track.laps=1", "ui.progress=false"]
+POOL = ["hydra/launcher=pool"]
+VARIANTS: dict[str, tuple[str, list[str]]] = {  # name → (EXORUN_SWEEP_FULL_CHECK, launcher overrides)
+    "today": ("1", []),
+    "today, joblib ×2": ("1", ["hydra/launcher=joblib", "hydra.launcher.n_jobs=2"]),
+    "exorun, basic": ("0", []),
+    "exorun, pool ×1": ("0", [*POOL, "hydra.launcher.n_jobs=1"]),
+    "exorun, pool ×2": ("0", [*POOL, "hydra.launcher.n_jobs=2"]),
 }
 
 
-def _run(full: str, extra: list[str], out: Path) -> tuple[float, float]:
-    env = {**os.environ, "EXORUN_SWEEP_FULL_CHECK": full, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
-    cmd = [sys.executable, "-m", "exorun.app.entry", "-m", *JOBS, *extra, f"hydra.sweep.dir={out}"]
-    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+def job_results(sweep: Path) -> dict[str, dict]:
+    """Each job's summary, less its session id (which names the moment it started)."""
+    out = {}
+    for path in sorted(sweep.glob("*/summary.json")):
+        summary = json.loads(path.read_text(encoding="utf-8"))
+        summary.pop("session_id", None)
+        out[path.parent.name] = summary
+    return out
+
+
+def case(
+    full: str, launcher: list[str], seeds: int, tmp: Path, results: list[dict[str, dict]]
+) -> Callable[[], measure.Sample]:
+    env = {"EXORUN_SWEEP_FULL_CHECK": full, "PYTHONWARNINGS": "ignore", **{v: "1" for v in measure.THREAD_VARS}}
+
+    def run() -> measure.Sample:
+        sweep = tmp / f"sweep{len(list(tmp.iterdir()))}"
+        cmd = [sys.executable, "-m", "exorun.app.entry", "-m", "user=p1,p2,p3", f"seed=range({seeds})"]
+        cmd += [*FIXED, *launcher, f"hydra.sweep.dir={sweep}"]
+        sample = measure.timed_process(cmd, env=env, cwd=tmp, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        got = job_results(sweep)
+        if len(got) != 3 * seeds:
+            raise SystemExit(f"the sweep ran {len(got)} of {3 * seeds} jobs; run it to see why: {' '.join(cmd)}")
+        results.append(got)
+        shutil.rmtree(sweep)
+        return sample
+
+    return run
+
+
+def _spin(n: int = 3_000_000) -> int:
+    total = 0
+    for i in range(n):
+        total += i * i
+    return total
+
+
+def headroom() -> float:
+    """How much of two cores is free now: the work of two CPU-bound processes side by side against
+    one alone, 2.0 on two idle cores. The other tenants of a shared machine set the ceiling of any
+    two-worker figure measured beside it, so it is measured beside every round."""
     start = time.perf_counter()
-    proc = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=900)
-    wall = time.perf_counter() - start
-    after = resource.getrusage(resource.RUSAGE_CHILDREN)
-    if proc.returncode != 0:
-        raise SystemExit(f"sweep failed: {' '.join(cmd)}\n{proc.stderr[-2000:]}")
-    return wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
-
-
-def _results(sweep: Path) -> dict[str, object]:
-    return {
-        d.name: json.loads((d / "summary.json").read_text())["laps"]
-        for d in sorted(sweep.iterdir())
-        if (d / "summary.json").exists()
-    }
+    _spin()
+    alone = time.perf_counter() - start
+    start = time.perf_counter()
+    with multiprocessing.get_context("fork").Pool(2) as pool:
+        pool.map(_spin, [3_000_000] * 2)
+    return 2 * alone / (time.perf_counter() - start)
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__)
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--sessions", type=int, default=36, help="jobs in the sweep (a multiple of 3: p1, p2, p3)")
     ap.add_argument("--repeats", type=int, default=2)
-    args = ap.parse_args()
-    times: dict[str, list[tuple[float, float]]] = {k: [] for k in VARIANTS}
-    results: dict[str, dict[str, object]] = {}
-    with tempfile.TemporaryDirectory() as tmp:
-        for rep in range(args.repeats):
-            for name, (full, extra) in VARIANTS.items():
-                out = Path(tmp) / f"{rep}_{len(results)}_{abs(hash(name))}"
-                times[name].append(_run(full, extra, out))
-                results.setdefault(name, _results(out))
-    jobs = len(next(iter(results.values())))
-    base = statistics.median(w for w, _ in times["today: full check, basic launcher"])
-    print(f"sweep of {jobs} simulated sessions (track.laps=1, tracking=none), {args.repeats} interleaved repetitions")
-    print(
-        f"machine: {os.cpu_count()} cores, load average {' '.join(f'{x:.2f}' for x in os.getloadavg())}; 1 BLAS thread"
+    ap.add_argument(
+        "--variants",
+        nargs="*",
+        default=[v for v in VARIANTS if "joblib" not in v],  # joblib's: the slowest run, in no headline row
+        choices=list(VARIANTS),
+        metavar="NAME",
+        help=f"of: {'; '.join(VARIANTS)}",
     )
-    print(f"{'variant':38} {'wall s':>18} {'CPU s':>8} {'sessions/min':>13} {'vs today':>9}")
-    for name, ts in times.items():
-        walls = [w for w, _ in ts]
-        med = statistics.median(walls)
-        cpu = statistics.median(c for _, c in ts)
-        spread = f"({min(walls):.2f}–{max(walls):.2f})"
-        print(f"{name:38} {med:7.2f} {spread} {cpu:8.2f} {60 * jobs / med:13.1f} {base / med:8.2f}×")
-    same = all(r == results["today: full check, basic launcher"] for r in results.values())
-    print(f"every job's per-lap summary identical across the variants: {same}")
+    args = ap.parse_args()
+    seeds = max(1, args.sessions // 3)
+    jobs = 3 * seeds
+    names = list(dict.fromkeys(["today", *args.variants]))  # today is every row's baseline
+    results: dict[str, list[dict[str, dict]]] = {name: [] for name in names}
+    print(f"sweep of {jobs} simulated sessions (user=p1,p2,p3 × {seeds} seeds, {' '.join(FIXED)}), whole processes")
+    print(measure.machine_line(threads=1), f"(every process: {'/'.join(measure.THREAD_VARS)}=1)")
+    room: list[float] = []
+
+    def probe() -> measure.Sample:
+        room.append(headroom())
+        return measure.Sample(0.0, 0.0)
+
+    with tempfile.TemporaryDirectory(prefix="exorun-bench-sweep-") as tmp:
+        cases = {name: case(*VARIANTS[name], seeds, Path(tmp), results[name]) for name in names}
+        got = measure.interleaved({**cases, "headroom": probe}, args.repeats)
+    got.pop("headroom")
+    print(f"{args.repeats} interleaved repetitions; median (min–max)")
+    print(measure.machine_line(threads=1))
+    print(
+        f"free parallelism beside the runs (two CPU-bound processes against one; 2.00 on two idle cores): "
+        f"{measure.spread(room, fmt='.2f')}"
+    )
+    base = measure.median([s.wall_s for s in got["today"]])
+    print(f"{'variant':20} {'wall s':>22} {'CPU s':>22} {'sessions/min':>13} {'vs today':>9}")
+    for name, samples in got.items():
+        wall = measure.median([s.wall_s for s in samples])
+        walls = measure.spread([s.wall_s for s in samples], fmt=".2f")
+        cpus = measure.spread([s.cpu_s for s in samples], fmt=".2f")
+        print(f"{name:20} {walls:>22} {cpus:>22} {60 * jobs / wall:13.1f} {base / wall:8.2f}×")
+    reference = results["today"][0]
+    same = all(r == reference for runs in results.values() for r in runs)
+    print(f"every job's summary identical across the variants and repetitions: {same}")
+    if not same:
+        raise SystemExit("the variants' results differ: no speed-up counts")
+    per_min = {name: 60 * jobs / measure.median([s.wall_s for s in samples]) for name, samples in got.items()}
+    note = f"{jobs} sessions, median of {args.repeats} interleaved; free parallelism {measure.median(room):.2f} of 2"
+    if "exorun, pool ×2" in per_min:
+        measure.record(
+            BENCH,
+            f"exorun -m, {jobs} sessions: pool ×2 vs today",
+            baseline="today (Hydra's check, basic launcher)",
+            baseline_value=per_min["today"],
+            value=per_min["exorun, pool ×2"],
+            unit="sessions/min",
+            higher_is_better=True,
+            note=note,
+        )
+        if "exorun, pool ×1" in per_min:
+            measure.record(
+                BENCH,
+                f"exorun -m, {jobs} sessions: pool ×2 vs ×1",
+                baseline="pool, 1 worker",
+                baseline_value=per_min["exorun, pool ×1"],
+                value=per_min["exorun, pool ×2"],
+                unit="sessions/min",
+                higher_is_better=True,
+                note=note,
+            )
+    print(measure.machine_line(threads=1))
 
 
 if __name__ == "__main__":

@@ -22,7 +22,7 @@ from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 from rich.console import Console
 
-from exorun.app import sweep_check
+from exorun.app import launcher, sweep_check
 from exorun.app.config import SOURCE_CONF, Objective, check_objective, conf_is_packaged, validate
 from exorun.app.factory import build_components, session_spec
 from exorun.app.protocol_study import shipped_protocol, with_package_line
@@ -383,6 +383,21 @@ def check_fresh_run_dir(path: Path, strict: bool = False, sweep: bool = False) -
         )
 
 
+def launch_context() -> dict[str, Any]:
+    """What a job run in a worker process (hydra/launcher=pool, exorun/app/launcher.py) needs of
+    this invocation's main(): a protocol given as a file, the output folder main() created. Asked
+    for as the jobs start: an exit 1 from then on is exorun's, not a Hydra composition error."""
+    global _job_started
+    _job_started = True
+    return {"protocol_file": _protocol_file, "created_root": _created_root}
+
+
+def adopt_launch_context(context: dict[str, Any]) -> None:
+    """In a worker process: the launching main()'s `launch_context()`."""
+    global _protocol_file, _created_root
+    _protocol_file, _created_root = context["protocol_file"], context["created_root"]
+
+
 def _only_locks(path: Path) -> bool:
     """A folder holding nothing but lock files (a `store=run` participant folder locked, never written)."""
     return path.is_dir() and all(p.is_dir() or p.name == LOCK_NAME for p in path.rglob("*"))
@@ -626,6 +641,7 @@ def _write_error_log(run_dir: Path, launch_dir: Path) -> str:
 
 
 sweep_check.install()  # a sweep composes each job once, not twice (exorun/app/sweep_check.py)
+launcher.register(launch_context, adopt_launch_context)  # hydra/launcher=pool (exorun/app/launcher.py)
 
 # Decorating a module-level function by call (not with @) keeps `exorun.app.cli.run_job`
 # importable, so the joblib launcher pickles the task function by reference.

@@ -1,5 +1,6 @@
 """Composition at a sweep's (and a study's) pace: the up-front check without composing every
-job twice, and each config file read once per process.
+job twice, each config file read once per process, and each set of config-group choices composed
+once per process.
 
 Hydra's basic sweeper checks each batch by composing every job's config in the sweep's own
 process (`validate_batch_is_legal`), then the launcher composes each job again to run it. On a
@@ -16,24 +17,44 @@ reliably join, so a sweeper class of exorun's own would work in a wheel and fail
 
 from __future__ import annotations
 
+import contextlib
 import copy
+import dataclasses
 import os
-from collections.abc import Sequence
+from collections import OrderedDict
+from collections.abc import Iterator, Sequence
 from typing import Any
+
+from hydra.errors import CompactHydraException
+from omegaconf import OmegaConf
 
 from exorun.app.groups import conf_dir, unknown_choice
 from exorun.errors import ConfigError
 
 _original: Any = None
 _files: dict[tuple[tuple[str, ...], str], Any] = {}
+# Composition by config-group choices, newest last; bounded, as a sweep may choose among many.
+CACHED_CHOICES = 64
+_defaults_lists: OrderedDict[tuple[Any, ...], Any] = OrderedDict()
+_composed: dict[int, tuple[Any, Any]] = {}
+_bypass = False  # set by uncached()
+
+
+class UnknownChoice(CompactHydraException):
+    """A job of the sweep chooses a config option that does not exist. Hydra prints a compact
+    exception as its message alone (no traceback), and exorun's CLI exits 2."""
 
 
 def validate_batch(sweeper: Any, batch: Sequence[Sequence[str]]) -> None:
     root = conf_dir()
+    # The sweep's Hydra overrides too: a `hydra.searchpath` among them (a protocol given as a file
+    # path, another config folder) adds options that conf/ does not have; unknown_choice then defers.
+    config = getattr(sweeper, "config", None)
+    hydra_overrides = list(OmegaConf.select(config, "hydra.overrides.hydra", default=None) or []) if config else []
     for overrides in batch:
-        problem = unknown_choice(list(overrides), root)
+        problem = unknown_choice([*hydra_overrides, *overrides], root)
         if problem is not None:
-            raise ConfigError(f"sweep job {' '.join(overrides)}: {problem}")
+            raise UnknownChoice(f"exorun: {ConfigError.__name__}: sweep job {' '.join(overrides)}: {problem}")
     if batch:
         _original(sweeper, batch[:1])
 
@@ -52,6 +73,19 @@ def install() -> None:
         _original = Sweeper.validate_batch_is_legal
         Sweeper.validate_batch_is_legal = validate_batch  # type: ignore[method-assign]
         _read_each_config_file_once()
+        _compose_each_choice_once()
+
+
+@contextlib.contextmanager
+def uncached() -> Iterator[None]:
+    """Hydra's own composition while the block runs: no cache read or filled (what the caches are
+    checked against, tests/test_sweep_pool.py)."""
+    global _bypass
+    _bypass = True
+    try:
+        yield
+    finally:
+        _bypass = False
 
 
 def _read_each_config_file_once() -> None:
@@ -64,9 +98,59 @@ def _read_each_config_file_once() -> None:
     real = ConfigRepository.load_config
 
     def load_once(repo: ConfigRepository, config_path: str) -> Any:
+        if _bypass:
+            return real(repo, config_path)
         key = (tuple(str(src.path) for src in repo.get_sources()), config_path)
         if key not in _files:
             _files[key] = real(repo, config_path)
         return copy.deepcopy(_files[key])
 
     ConfigRepository.load_config = load_once  # type: ignore[method-assign]
+
+
+def _compose_each_choice_once() -> None:
+    """Composing a job is two steps: the defaults list (which file of each config group) and the
+    merge of those files, then the job's value overrides (`seed=3`, `bandit.alpha=0.1`) are set on
+    the result. The first two depend only on the config-group overrides (`user=p2`,
+    `hydra/launcher=pool`), never on a value override, so a sweep of 36 jobs over 3 users needs
+    them 3 times, not 36. Keep both per set of group overrides; each composition gets a deep copy
+    of the merged config and Hydra applies the job's own value overrides to it as always, so the
+    config is the one Hydra would compose (tests/test_sweep_pool.py compares them)."""
+    from hydra._internal import config_loader_impl
+    from hydra._internal.config_loader_impl import ConfigLoaderImpl
+
+    real_defaults = config_loader_impl.create_defaults_list
+    real_compose = ConfigLoaderImpl._compose_config_from_defaults_list
+
+    def defaults_once(repo: Any, config_name: Any, overrides_list: Any, prepend_hydra: bool, skip_missing: bool) -> Any:
+        if _bypass:
+            return real_defaults(repo, config_name, overrides_list, prepend_hydra, skip_missing)
+        # Hydra's own rule (hydra._internal.defaults_list.Overrides): a dict value or a key that
+        # is no config group is a value override; everything else shapes the defaults list.
+        values = [
+            o
+            for o in overrides_list
+            if not o.is_sweep_override() and (isinstance(o.value(), dict) or not repo.group_exists(o.key_or_group))
+        ]
+        shaping = [o for o in overrides_list if all(o is not v for v in values)]
+        sources = tuple((src.scheme(), str(src.path)) for src in repo.get_sources())
+        key = (sources, config_name, tuple(o.input_line for o in shaping), prepend_hydra, skip_missing)
+        if key not in _defaults_lists:
+            _defaults_lists[key] = real_defaults(repo, config_name, shaping, prepend_hydra, skip_missing)
+            if len(_defaults_lists) > CACHED_CHOICES:
+                _, dropped = _defaults_lists.popitem(last=False)
+                _composed.pop(id(dropped.defaults), None)
+        _defaults_lists.move_to_end(key)
+        return dataclasses.replace(_defaults_lists[key], config_overrides=values)
+
+    def compose_once(loader: ConfigLoaderImpl, defaults: Any, repo: Any) -> Any:
+        # Keyed by the cached defaults list itself (kept alive by _defaults_lists, so its id is
+        # not reused while the entry lives); a list from elsewhere is composed as Hydra would.
+        if _bypass or not any(d.defaults is defaults for d in _defaults_lists.values()):
+            return real_compose(loader, defaults, repo)
+        if id(defaults) not in _composed:
+            _composed[id(defaults)] = (defaults, real_compose(loader, defaults, repo))
+        return copy.deepcopy(_composed[id(defaults)][1])
+
+    config_loader_impl.create_defaults_list = defaults_once  # type: ignore[assignment]
+    ConfigLoaderImpl._compose_config_from_defaults_list = compose_once  # type: ignore[method-assign]
