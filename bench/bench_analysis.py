@@ -30,6 +30,8 @@ assert "numpy" not in sys.modules, "numpy was imported before its thread count w
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
+import measure  # noqa: E402  (bench/measure.py: the headline row for bench/table.py)
+
 from exorun.metrics import stats  # noqa: E402
 from exorun.reports.study_summary import EpisodeRow, _reference_summarize, summarize  # noqa: E402
 
@@ -149,6 +151,15 @@ def main() -> None:
             f"{cpu_ratio:8.0f}× {wall_ratio:9.0f}× | "
             f"{gap:.1e} ({differing})",
             flush=True,
+        )
+        measure.record(
+            "analysis",
+            f"study summary, cohort {cohort} (CPU)",
+            baseline="the reference loops it replaced",
+            baseline_value=statistics.median(rc),
+            value=statistics.median(fc),
+            unit="s",
+            note=f"identical numbers except regret, within {gap:.1e}; 1 thread",
         )
     print(f"\nload average after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
     print("Δ: largest difference between the two summaries (regret only; every other number is identical), n≠ how many")
