@@ -5,6 +5,7 @@ import os
 import shutil
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -191,3 +192,18 @@ def pytest_ignore_collect(collection_path, config):
     if collection_path.stem in PROCESS_MODULES and config.getoption("markexpr", "").split() == ["not", "slow"]:
         return True
     return None
+
+
+def wait_gone(pid: int, timeout_s: float = 120) -> None:
+    """Wait for a process that may not be our child (a detached sync or sync worker) to end."""
+    deadline = time.monotonic() + timeout_s
+    while True:
+        try:
+            os.kill(pid, 0)
+            stat = Path(f"/proc/{pid}/stat")
+            if stat.exists() and stat.read_text().rsplit(")", 1)[1].split()[0] == "Z":
+                return  # dead, not yet reaped by whoever adopted it
+        except (ProcessLookupError, FileNotFoundError):
+            return
+        assert time.monotonic() < deadline, f"process {pid} is still running"
+        time.sleep(0.05)

@@ -10,7 +10,6 @@ import re
 import shutil
 import sqlite3
 import subprocess
-import time
 from pathlib import Path
 from typing import Any
 
@@ -21,7 +20,7 @@ from omegaconf import OmegaConf
 from exorun.records.jsonl import read_jsonl
 from exorun.tracking.manifest import KILL_AT_ENV, KILL_POINTS
 from exorun.tracking.mlflow_tracker import OVERRIDES_FILE, comparable_params, overridden_keys, stuck_migration
-from tests.conftest import exorun_cmd
+from tests.conftest import exorun_cmd, wait_gone
 
 ITERATION_METRICS = ("likert", "reward", "scale_pct", "delay_s", "interpreter_latency_s")
 ARTIFACTS = ("config.yaml", "interactions.jsonl", "summary.json", "events.jsonl")
@@ -64,20 +63,6 @@ def _runs(client: MlflowClient) -> list[Any]:
     exp = client.get_experiment_by_name("exorun")
     return client.search_runs([exp.experiment_id])
 
-
-def _wait_gone(pid: int, timeout_s: float = 120) -> None:
-    """Wait for a process that is not our child (the detached sync) to end."""
-    deadline = time.monotonic() + timeout_s
-    while True:
-        try:
-            os.kill(pid, 0)
-            stat = Path(f"/proc/{pid}/stat")
-            if stat.exists() and stat.read_text().rsplit(")", 1)[1].split()[0] == "Z":
-                return  # dead, not yet reaped by whoever adopted it
-        except (ProcessLookupError, FileNotFoundError):
-            return
-        assert time.monotonic() < deadline, f"the sync (pid {pid}) is still running"
-        time.sleep(0.05)
 
 
 def _artifacts(client: MlflowClient, run_id: str, path: str | None = None) -> dict[str, int]:
@@ -217,7 +202,7 @@ def test_a_sync_killed_at_any_point_is_repaired_by_the_next_and_a_third_adds_not
     # The session itself never imports mlflow; the detached sync it starts inherits the hook.
     proc = _run(tmp_path, *SESSION, *_tracking(uri, "background"), "hydra.run.dir=run", kill_at=point)
     assert proc.returncode == 0, proc.stderr
-    _wait_gone(int(re.search(r"\(pid\s+(\d+)\)", proc.stdout)[1]))
+    wait_gone(int(re.search(r"\(pid\s+(\d+)\)", proc.stdout)[1]))
     assert not (run_dir / "mlflow_sync.json").exists(), (run_dir / "mlflow_sync.log").read_text()
     client = MlflowClient(tracking_uri=uri)
     (partial,) = _runs(client)
@@ -257,7 +242,7 @@ def test_a_kill_before_the_run_id_is_written_finds_the_run_by_its_session_id(tmp
     run_dir = tmp_path / "run"
     proc = _run(tmp_path, *SESSION, f"tracking.uri={uri}", "tracking.mode=background", "hydra.run.dir=run")
     assert proc.returncode == 0, proc.stderr
-    _wait_gone(int(re.search(r"\(pid\s+(\d+)\)", proc.stdout)[1]))
+    wait_gone(int(re.search(r"\(pid\s+(\d+)\)", proc.stdout)[1]))
     (run_dir / "mlflow_run_id").unlink()  # as if killed between create_run and writing the id
     (run_dir / "mlflow_sync.json").unlink()
     assert _sync(tmp_path, str(tmp_path)).returncode == 0

@@ -28,7 +28,7 @@ from exorun.records.jsonl import Problem, write_json_atomic
 from exorun.tracking.manifest import KILL_AT_ENV, check_sync_marker
 from exorun.tracking.sync import BackgroundTracker
 from exorun.tracking.worker import FIGURES, IDLE_ENV, MAX_ATTEMPTS, QUEUE, WORKER_LOCK, Worker, hand_over, spool_dir
-from tests.conftest import exorun_cmd
+from tests.conftest import exorun_cmd, wait_gone
 
 # Stands in for `exorun-sync --worker`: it only holds the inherited worker.lock until stopped.
 SLEEPER = (sys.executable, "-c", "import time; time.sleep(120)")
@@ -53,20 +53,6 @@ def _lock_is_held(path: Path) -> bool:
             return True
         return False
 
-
-def _wait_gone(pid: int, timeout_s: float = 120) -> None:
-    """Wait for a process that may not be our child (a detached worker) to end."""
-    deadline = time.monotonic() + timeout_s
-    while True:
-        try:
-            os.kill(pid, 0)
-            stat = Path(f"/proc/{pid}/stat")
-            if stat.exists() and stat.read_text().rsplit(")", 1)[1].split()[0] == "Z":
-                return  # dead, not yet reaped
-        except (ProcessLookupError, FileNotFoundError):
-            return
-        assert time.monotonic() < deadline, f"the sync worker (pid {pid}) is still running"
-        time.sleep(0.05)
 
 
 def test_the_spool_sits_beside_a_sqlite_store_else_in_the_launch_dir(tmp_path):
@@ -234,7 +220,7 @@ def test_one_worker_serves_two_sessions(cli, tmp_path, monkeypatch):
         b = _wait_synced(tmp_path / "b")
     finally:
         os.kill(pid, signal.SIGTERM)  # stops it between runs
-        _wait_gone(pid)
+        wait_gone(pid)
     assert (a["sync"]["pid"], a["sync"]["runs"]) == (pid, 1) and (b["sync"]["pid"], b["sync"]["runs"]) == (pid, 2)
     # The worker's start-up (mlflow's import, opening the store) is charged to its first run.
     assert a["sync"]["cpu_s"] > b["sync"]["cpu_s"] > 0
@@ -247,7 +233,7 @@ def test_a_killed_workers_run_is_synced_by_the_next_worker(cli, tmp_path, monkey
     uri = f"sqlite:///{tmp_path}/ml.db"
     monkeypatch.setenv(KILL_AT_ENV, "after_metrics_batch")  # the worker inherits it and dies mid-run
     killed = cli(*SESSION, f"tracking.uri={uri}", "hydra.run.dir=a")
-    _wait_gone(_pid(killed.stdout))
+    wait_gone(_pid(killed.stdout))
     assert not (tmp_path / "a" / "mlflow_sync.json").exists()
     (partial,) = _runs(uri)
     assert partial.info.status == "RUNNING"
