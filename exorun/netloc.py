@@ -6,7 +6,6 @@ carry it? Shared by the VLM clients (exorun.interpret) and the tracking check
 from __future__ import annotations
 
 import ipaddress
-import urllib.request
 from urllib.parse import urlsplit
 
 
@@ -33,6 +32,8 @@ def env_proxy(url: str) -> str | None:
     """The proxy that a client honouring the environment (httpx with trust_env, requests —
     which MLflow uses) would send `url` through: `<scheme>_proxy` or `all_proxy`, either
     case, unless `no_proxy` exempts the host. None when the request would go direct."""
+    import urllib.request  # here: http.client and email cost the front door's config check 25 ms
+
     parts = urlsplit(url)
     if not parts.hostname:
         return None

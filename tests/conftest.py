@@ -1,10 +1,12 @@
 from __future__ import annotations
 
+import atexit
 import copy
 import os
 import shutil
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -24,6 +26,11 @@ CONF = REPO / "conf"
 # run, as if it were short-lived), so no test leaves one idling behind; tests/test_sync_worker.py
 # sets a longer idle time where a test needs a worker that serves several runs.
 os.environ["EXORUN_SYNC_IDLE_S"] = "0"
+# The front door's cache of composed configs (exorun.app.composed) lives in this run's own folder,
+# not in the home directory: each test run starts cold and leaves nothing behind.
+if "EXORUN_COMPOSE_CACHE" not in os.environ:
+    os.environ["EXORUN_COMPOSE_CACHE"] = tempfile.mkdtemp(prefix="exorun-compose-")
+    atexit.register(shutil.rmtree, os.environ["EXORUN_COMPOSE_CACHE"], True)
 
 
 # Hydra's `compose` takes 0.1-0.3 s on 2 cores (entering `initialize_config_dir` costs well under

@@ -41,7 +41,7 @@ BAD = [
 ]
 
 
-def _full_path_message(overrides: list[str]) -> str:
+def full_path_message(overrides: list[str]) -> str:
     try:
         validate(compose_config(overrides))
     except ConfigError as exc:
@@ -58,7 +58,7 @@ def test_it_refuses_what_the_composed_config_refuses_with_the_same_message(conte
             compose_config([*context, bad])
         assert "is not a setting of BanditSettings" in early
         return
-    assert early == _full_path_message([*context, bad])
+    assert early == full_path_message([*context, bad])
 
 
 def _as_override(value: Any) -> str | None:

@@ -1,6 +1,7 @@
 """The `exorun` command's front door: answers what needs no composition — `--help`, an unknown
 config choice, a value its own key's check refuses (exorun.app.precheck) — before Hydra, torch or
-MLflow are imported, then hands over to exorun.app.cli.
+MLflow are imported; then a value refused against another key, on the config Hydra composed earlier
+for the same group choices (exorun.app.composed); then hands over to exorun.app.cli.
 
 Importing Hydra and the composition root costs a second or more on a small board; `exorun --help`
 and a typo in `framework=f9` should not. Everything else (composition, validation, running) is
@@ -12,6 +13,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from exorun.app.composed import refused_config
 from exorun.app.groups import conf_dir, groups, unknown_choice
 from exorun.app.precheck import refused_value
 
@@ -90,7 +92,7 @@ def main() -> None:
         return
     problem = non_finite(argv)
     if problem is None and root.is_dir():
-        problem = unknown_choice(argv, root) or refused_value(argv, root)
+        problem = unknown_choice(argv, root) or refused_value(argv, root) or refused_config(argv, root)
     if problem is not None:
         sys.stderr.write(f"exorun: ConfigError: {problem}\n")
         sys.exit(2)

@@ -45,8 +45,8 @@ def refused_value(argv: list[str], root: Path) -> str | None:
     # A protocol or a resumed run decides its sessions' options itself: only context-free keys then.
     components = choices.get("protocol") in (None, "null") and choices.get("resume") in (None, "null")
     for key, _, raw in pairs:
-        parsed = _value(raw)
-        if parsed is _UNKNOWN:
+        parsed = plain_value(raw)
+        if parsed is UNKNOWN:
             continue
         try:
             _check(key, parsed, choices, root, components)
@@ -55,21 +55,21 @@ def refused_value(argv: list[str], root: Path) -> str | None:
     return None
 
 
-_UNKNOWN = object()
+UNKNOWN = object()
 
 
-def _value(raw: str) -> Any:
-    """A plain scalar as Hydra's override grammar reads it; _UNKNOWN for anything else (lists,
+def plain_value(raw: str) -> Any:
+    """A plain scalar as Hydra's override grammar reads it; UNKNOWN for anything else (lists,
     quotes, interpolations, sweeps), which Hydra parses and the composed config judges."""
     if not _PLAIN.fullmatch(raw):
-        return _UNKNOWN
+        return UNKNOWN
     low = raw.lower()
     if low in ("true", "false"):
         return low == "true"
     if low == "null":
         return None
     if ("_" in raw and raw.lstrip("+-")[:1].isdigit()) or re.fullmatch(r"[+-]?0\d+", raw):
-        return _UNKNOWN  # `1_000`, `007`: Hydra's number grammar, not Python's, decides
+        return UNKNOWN  # `1_000`, `007`: Hydra's number grammar, not Python's, decides
     if _INT.fullmatch(raw):
         return int(raw)
     if _FLOAT.fullmatch(raw):

@@ -1,0 +1,194 @@
+"""A config refused only by a rule between keys, answered without Hydra: the front door sets the
+command line's values on the config Hydra composed earlier for the same group choices and runs
+exorun.app.config.validate on it.
+
+exorun.app.precheck judges a key on its own (`bandit.alpha=-1`). What it cannot judge is a value
+refused against another key: the watchdog's lower bound is two ticks of `hardware.rate_hz`, the
+torque limit must fit `motor.t_range_nm`, `participant=human` needs a human `user`. Those need the
+whole config, and composing it with Hydra costs a second or more on a small board. Hydra's
+composition depends only on the conf tree and the group choices (`hardware=mock`), not on the
+values set after it (`hardware.safety.watchdog_s=0.005`), so the composed config is kept per set
+of group choices, in a cache keyed by every byte of the conf tree and Hydra's version:
+
+- a hit: the cached config, the command line's values set on it exactly as Hydra's override
+  would set them, then the very validation the full path runs, in a fraction of a second;
+- a miss: Hydra composes the group choices once (in this process, whose imports the full path
+  then reuses) and the result is stored for next time.
+
+Like the precheck this only ever refuses earlier, with the message the full path gives; it never
+accepts. Whatever it cannot reproduce exactly (a flag, `+key`/`~key`, a value that is not a plain
+scalar, a key the config does not have, a protocol or a resumed run, which decide their sessions'
+config themselves) it leaves to the full path, which checks everything again. A cache that cannot
+be written (a read-only home, a full disk) or a corrupt entry read back only costs the speed-up.
+
+`EXORUN_COMPOSE_CACHE` names the cache folder (default `~/.cache/exorun/compose`); `off` turns it
+off, and with it this check (composing here without keeping the result would only repeat the full
+path's composition).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib.util
+import json
+import os
+import re
+import tempfile
+from pathlib import Path
+from typing import Any
+
+from exorun.app.groups import groups
+from exorun.app.precheck import UNKNOWN, plain_value
+from exorun.errors import ConfigError
+
+CACHE_ENV = "EXORUN_COMPOSE_CACHE"
+# Keys that make the CLI build the config another way: a protocol composes a study's sessions, a
+# resumed run uses its own recorded config, `study` is a protocol file's.
+OWN_CONFIG = ("protocol", "resume", "study")
+_ABSENT = object()
+
+
+def refused_config(argv: list[str], root: Path) -> str | None:
+    """The message validation gives the config this command line composes, else None (valid, or
+    not judged here: the full path decides)."""
+    cfg = config_for(argv, root)
+    if cfg is None:
+        return None
+    from exorun.app.config import validate
+
+    try:
+        validate(cfg)
+    except ConfigError as exc:
+        return str(exc)
+    except Exception:  # a wrong-shaped section: the full path words it (cli.run_session)
+        return None
+    return None
+
+
+def config_for(argv: list[str], root: Path) -> Any:
+    """The job config Hydra would compose from this command line, built from the cached
+    composition of its group choices; None where that cannot be reproduced exactly."""
+    plan = _plan(argv, root)
+    if plan is None:
+        return None
+    choices, values = plan
+    cfg = base_config(choices, root)
+    if cfg is None:
+        return None
+    from omegaconf import OmegaConf
+    from omegaconf.errors import MissingMandatoryValue
+
+    for key, value in values:
+        try:
+            existing = OmegaConf.select(cfg, key, default=_ABSENT, throw_on_missing=True)
+        except MissingMandatoryValue:
+            existing = None  # `???`: the person running it supplies it (`user.id=P07`)
+        if existing is _ABSENT or OmegaConf.is_config(existing):
+            return None  # Hydra's own message ("Could not override …"), or a whole section replaced
+        OmegaConf.update(cfg, key, value, merge=False)
+    return cfg
+
+
+def _plan(argv: list[str], root: Path) -> tuple[list[str], list[tuple[str, Any]]] | None:
+    """(the group choices, the values to set) of a plain command line, else None."""
+    if not argv or any(a.startswith(("-", "+", "~")) or "=" not in a for a in argv):
+        return None  # no overrides: the defaults; a flag or an added/deleted key: Hydra decides
+    known = groups(root)
+    choices: list[str] = []
+    values: list[tuple[str, Any]] = []
+    seen: set[str] = set()
+    for arg in argv:
+        key, _, raw = arg.partition("=")
+        if key in seen or key.split(".")[0] in OWN_CONFIG:
+            return None  # a key given twice: Hydra's error; a protocol or resume: its own config
+        seen.add(key)
+        if key in known:
+            choices.append(arg)
+            continue
+        if key.startswith("hydra.searchpath"):
+            return None  # another config folder may change what the groups compose
+        if key.split(".")[0].split("/")[0] == "hydra":
+            continue  # Hydra's own settings and groups (run dir, launcher): not the job's config
+        value = plain_value(raw)
+        if value is UNKNOWN:
+            return None  # a list, a quote, an interpolation, a sweep: Hydra's grammar decides
+        values.append((key, value))
+    return sorted(choices), values
+
+
+def base_config(choices: list[str], root: Path) -> Any:
+    """The config Hydra composes for these group choices alone: from the cache, else composed and
+    stored. None when it cannot be composed (the full path then gives Hydra's message)."""
+    from omegaconf import DictConfig, OmegaConf
+
+    path = _entry(choices, root)
+    if path is None:
+        return None  # no cache: composing here would only repeat the full path's composition
+    if path.is_file():
+        try:
+            cfg = OmegaConf.create(json.loads(path.read_text(encoding="utf-8")))
+        except Exception:  # a corrupt entry read back: compose it again
+            cfg = None
+        if isinstance(cfg, DictConfig):
+            OmegaConf.set_struct(cfg, True)  # as Hydra returns it: an unknown key is refused
+            return cfg
+    from exorun.app.config import compose_config
+
+    try:
+        cfg = compose_config(choices)
+    except ConfigError:
+        return None
+    # JSON, not YAML: parsed in a tenth of the time. Unresolved: `${.rate_hz}` follows an override.
+    _store(path, json.dumps(OmegaConf.to_container(cfg, resolve=False)))
+    return cfg
+
+
+def cache_dir() -> Path | None:
+    """Where composed configs are kept; None when EXORUN_COMPOSE_CACHE=off."""
+    value = os.environ.get(CACHE_ENV, "")
+    if value.lower() == "off":
+        return None
+    return Path(value) if value else Path.home() / ".cache" / "exorun" / "compose"
+
+
+def conf_digest(root: Path) -> str:
+    """Every file of the conf tree (name and bytes) and Hydra's version: what composition reads."""
+    h = hashlib.sha256(f"hydra-core {hydra_version()}\n{root.resolve()}\n".encode())
+    for path in sorted(p for p in root.rglob("*") if p.is_file() and "__pycache__" not in p.parts):
+        h.update(path.relative_to(root).as_posix().encode() + b"\0")
+        h.update(hashlib.sha256(path.read_bytes()).digest())
+    return h.hexdigest()
+
+
+def hydra_version() -> str:
+    """Hydra's `__version__`, read from its source: importing Hydra (or importlib.metadata) to ask
+    would cost much of what the cache saves."""
+    spec = importlib.util.find_spec("hydra")
+    if spec is None or spec.origin is None:
+        return "absent"
+    found = re.search(r"^__version__\s*=\s*['\"]([^'\"]+)", Path(spec.origin).read_text(encoding="utf-8"), re.M)
+    return found.group(1) if found else "unknown"
+
+
+def _entry(choices: list[str], root: Path) -> Path | None:
+    folder = cache_dir()
+    if folder is None:
+        return None
+    key = hashlib.sha256(f"{conf_digest(root)}\n{' '.join(choices)}".encode()).hexdigest()[:32]
+    return folder / f"{key}.json"
+
+
+def _store(path: Path, text: str) -> None:
+    """Written whole or not at all (a temporary file renamed over), so a reader never sees half."""
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp-", suffix=".json")
+        try:
+            with os.fdopen(fd, "w", encoding="utf-8") as out:
+                out.write(text)
+            os.replace(tmp, path)
+        except BaseException:
+            Path(tmp).unlink(missing_ok=True)
+            raise
+    except OSError:
+        pass  # a read-only home or a full disk: only the next check's speed-up is lost
