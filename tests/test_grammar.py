@@ -384,3 +384,13 @@ def test_load_style_reads_the_rates():
 def test_load_style_refuses_bad_rates_naming_the_key(key, value):
     with pytest.raises(ConfigError, match=re.escape(f"`user.speech.{key}`")):
         load_style({key: value})
+
+
+def test_the_packaged_lexicon_reads_the_same_with_either_yaml_loader() -> None:
+    # packaged_lexicon parses with libyaml's loader when PyYAML has it (ten times faster): it must
+    # read the very data the pure-Python safe loader reads.
+    from exorun.sim.speech import packaged_lexicon, parse_lexicon
+
+    text = resources.files("exorun.sim").joinpath("lexicon.yaml").read_text(encoding="utf-8")
+    assert packaged_lexicon() == parse_lexicon(yaml.load(text, Loader=yaml.SafeLoader))
+    assert hasattr(yaml, "CSafeLoader")  # the fast path is the one taken here

@@ -10,10 +10,13 @@ exorun.app.cli's, unchanged.
 
 from __future__ import annotations
 
+import os
 import sys
 from pathlib import Path
 
 from exorun.app.composed import refused_config
+from exorun.app.forkserver import early_preload
+from exorun.app.forkserver import start as start_forkserver
 from exorun.app.groups import conf_dir, groups, unknown_choice
 from exorun.app.precheck import refused_value
 
@@ -96,6 +99,12 @@ def main() -> None:
     if problem is not None:
         sys.stderr.write(f"exorun: ConfigError: {problem}\n")
         sys.exit(2)
+    # A pool sweep: its workers' fork server imports while the CLI does. It inherits this process's
+    # umask, so first the one exorun.app.cli.main sets: participant data stays private (0600/0700).
+    preload = early_preload(argv, root)
+    if preload is not None:
+        os.umask(0o077)
+        start_forkserver(preload)
     from exorun.app.cli import main as full
 
     full()

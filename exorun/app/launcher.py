@@ -43,6 +43,8 @@ from hydra.plugins.launcher import Launcher
 from hydra.types import HydraContext, TaskFunction
 from omegaconf import DictConfig
 
+from exorun.app.forkserver import preload_modules
+from exorun.app.forkserver import start as start_forkserver
 from exorun.errors import ConfigError
 
 # The name Hydra's plugin table knows this launcher by (conf/hydra/launcher/pool.yaml's _target_).
@@ -165,13 +167,9 @@ def needs_to_run_alone(config: DictConfig) -> str | None:
 
 
 def _preload(config: DictConfig) -> list[str]:
-    """What the fork server imports once for every worker: exorun's CLI (Hydra, the session stack),
-    and MLflow when the jobs log to it (over a second per process otherwise)."""
-    modules = ["exorun.app.cli"]
+    """What the fork server imports once for every worker (exorun.app.forkserver)."""
     tracking = config.get("tracking")
-    if tracking is not None and tracking.get("kind") == "mlflow":
-        modules += ["mlflow", "mlflow.store.tracking.sqlalchemy_store"]
-    return modules
+    return preload_modules(tracking.get("kind") if tracking is not None else None)
 
 
 @dataclass
@@ -187,6 +185,7 @@ class JobContext:
     cli_context: dict[str, Any] = field(default_factory=dict)  # register()'s context() and adopt
     adopt: Callable[[dict[str, Any]], None] | None = None
     singleton_state: dict[Any, Any] = field(default_factory=dict)
+    config_files: dict[Any, Any] = field(default_factory=dict)  # exorun.app.sweep_check.config_files()
 
 
 @dataclass
@@ -205,11 +204,9 @@ class Pool:
     def __init__(self, job: JobContext, preload: list[str]) -> None:
         self.job = job
         self.ctx = multiprocessing.get_context("forkserver")
-        self.ctx.set_forkserver_preload(preload)
-        # Start the server's imports now: they overlap what the sweep does before its first launch.
-        from multiprocessing import forkserver
-
-        forkserver.ensure_running()
+        # Started by the front door already, as a rule (its imports overlap the CLI's); else now,
+        # so that they overlap what the sweep does before its first launch.
+        start_forkserver(preload)
         self.workers: list[Worker] = []
         self.pending: deque[tuple[int, list[str]]] = deque()  # the jobs of the batch no worker has taken
         self.finished = 0
@@ -217,7 +214,10 @@ class Pool:
 
     def _start(self, threads: int) -> Worker:
         if not self.job.singleton_state:
+            from exorun.app.sweep_check import config_files
+
             self.job.singleton_state = _hydra_singletons()
+            self.job.config_files = config_files()  # a worker's first job reads no config file again
         parent, child = self.ctx.Pipe()
         process = self.ctx.Process(target=_worker_main, args=(child, self.job, threads), name="exorun-job")
         process.start()
@@ -399,6 +399,9 @@ def _worker_main(conn: multiprocessing.connection.Connection, job: JobContext, t
 
     setup_globals()
     Singleton._instances.update(job.singleton_state)
+    from exorun.app.sweep_check import adopt_config_files
+
+    adopt_config_files(job.config_files)
     if job.adopt is not None:
         job.adopt(job.cli_context)
     while True:

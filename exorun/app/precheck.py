@@ -40,7 +40,7 @@ def refused_value(argv: list[str], root: Path) -> str | None:
     if any((a.startswith("-") and a not in RUN_FLAGS) or a.lstrip("+~").startswith("hydra.searchpath") for a in argv):
         return None
     pairs = [a.partition("=") for a in argv if not a.startswith(("-", "+", "~")) and "=" in a]
-    choices = dict(_defaults(root))
+    choices = dict(config_defaults(root))
     choices.update({k: v for k, _, v in pairs})
     # A protocol or a resumed run decides its sessions' options itself: only context-free keys then.
     components = choices.get("protocol") in (None, "null") and choices.get("resume") in (None, "null")
@@ -116,7 +116,7 @@ def _settings_class(group: Path, option: str, depth: int = 0) -> Any:
         return None  # the composed config's check names a target that cannot be imported
 
 
-def _defaults(root: Path) -> list[tuple[str, str]]:
+def config_defaults(root: Path) -> list[tuple[str, str]]:
     """conf/config.yaml's `defaults:` group choices (`- framework: f3`), read as text."""
     config = root / "config.yaml"
     if not config.is_file():

@@ -76,6 +76,19 @@ def install() -> None:
         _compose_each_choice_once()
 
 
+def config_files() -> dict[tuple[tuple[str, ...], str], Any]:
+    """The config files this process has read (a sweep's: every file its first job composed), for
+    a worker process of the sweep to start from (exorun.app.launcher)."""
+    return dict(_files)
+
+
+def adopt_config_files(files: dict[tuple[tuple[str, ...], str], Any]) -> None:
+    """A worker: begin with the files the sweep's process read (each keyed by its search path, so
+    one read elsewhere is never mistaken for one here), not with reading them all again."""
+    for key, value in files.items():
+        _files.setdefault(key, value)
+
+
 @contextlib.contextmanager
 def uncached() -> Iterator[None]:
     """Hydra's own composition while the block runs: no cache read or filled (what the caches are

@@ -29,7 +29,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.special import ndtr
 
 from exorun.safety import DELAY_MAX_S, SCALE_MAX_PCT
 from exorun.settings import Settings, integer, number, probability
@@ -122,6 +121,8 @@ def rating_probabilities(latent: np.ndarray, noise_sd: float | np.ndarray, lapse
     sd = np.maximum(np.asarray(noise_sd, dtype=float), 1e-6)
     if np.ndim(sd):
         sd = sd[..., None]
+    from scipy.special import ndtr  # here: scipy.special costs 0.2 s to import, a session never needs it
+
     edges = np.arange(LIKERT_MIN, LIKERT_MAX) + 0.5  # 1.5 … 6.5
     cdf = ndtr((edges - latent) / sd)
     upper = np.concatenate([cdf, np.ones_like(cdf[..., :1])], axis=-1)

@@ -255,7 +255,9 @@ def _entry(slot: str, raw: Mapping[str, Any]) -> Entry:
 @functools.cache
 def packaged_lexicon() -> Lexicon:
     text = resources.files("exorun.sim").joinpath("lexicon.yaml").read_text(encoding="utf-8")
-    return parse_lexicon(yaml.safe_load(text))
+    # libyaml's safe loader where PyYAML has it: the same data, parsed in a tenth of the pure-Python
+    # loader's 0.1 s, which every session (and every sweep worker's first job) paid.
+    return parse_lexicon(yaml.load(text, Loader=getattr(yaml, "CSafeLoader", yaml.SafeLoader)))
 
 
 def implied_directions(frame: Frame, slots: Mapping[str, Slot]) -> dict[str, set[Direction]]:

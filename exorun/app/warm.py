@@ -1,0 +1,43 @@
+"""Imported by the sweep's fork server only (exorun.app.forkserver.SESSION): what every worker's first
+job would otherwise do for itself, done once, before the workers are forked.
+
+Measured on a worker's first job against its later ones (2-core machine): ANTLR, under Hydra's
+override parser and OmegaConf's interpolation grammar, builds its lexers' DFAs on first use in a
+process (≈ 0.1 s); the image library a frame is saved with and the simulated participant's phrase
+lexicon are loaded on first use. A forked worker inherits all of it. Nothing here changes what a
+job computes: the same parsers and the same lexicon, only already warm.
+"""
+
+from __future__ import annotations
+
+import PIL.Image
+import PIL.PngImagePlugin  # a session saves its egocentric frames as PNG
+from hydra.core.override_parser.overrides_parser import OverridesParser
+from omegaconf import OmegaConf
+
+from exorun.sim.speech import packaged_lexicon
+
+# The shapes a sweep's job overrides take: a group choice, a value, a nested key, a boolean, null,
+# a float, a list, a Hydra group.
+OVERRIDES = [
+    "user=p1",
+    "seed=0",
+    "track.laps=1",
+    "ui.progress=False",
+    "tracking=none",
+    "bandit.alpha=0.5",
+    "hardware.safety.watchdog_s=null",
+    "bandit.scale_arms=[0,10,20]",
+    "hydra/launcher=pool",
+]
+
+
+def warm() -> None:
+    OverridesParser.create().parse_overrides(OVERRIDES)
+    cfg = OmegaConf.create({"a": 1, "b": "${a}", "c": "${oc.select:a,null}", "d": "x_${a}_y", "e": "${.a}"})
+    OmegaConf.to_container(cfg, resolve=True)
+    packaged_lexicon()
+    PIL.Image.init()
+
+
+warm()
