@@ -41,14 +41,22 @@ from exorun.device.realtime import RealtimeRequest, apply_realtime, reset_realti
 from exorun.types import Params
 
 WARMUP_S = 1.0
-# Scheduling of the loop: (SCHED_FIFO priority, nice). "nice -10" is the shipped default when
-# FIFO is off or refused; "nice 0" what any process gets; "FIFO 80" the shipped default.
-MODES = {"nice 0": (0, 0), "nice -10": (0, -10), "FIFO 80": (80, -10)}
+# Scheduling of the loop: (SCHED_FIFO priority, nice, slice µs). "nice -10 slice 100" is the shipped
+# default when FIFO is off or refused (exorun/device/realtime.py); "nice -10" the same with the
+# kernel's own slice (the previous default); "nice 0" what any process gets; "FIFO 80" the shipped
+# default with privilege.
+MODES = {
+    "nice 0": (0, 0, 0),
+    "nice -10": (0, -10, 0),
+    "nice -10 slice 100": (0, -10, 100),
+    "FIFO 80": (80, -10, 100),
+}
+NO_RT = "nice -10 slice 100"  # the shipped default without real-time privilege
 BASELINE_MODES = ("nice 0", "FIFO 80")  # the old design had no nice setting
 
 
 def _cfg(rate_hz: float, mode: str, in_process: bool):
-    priority, nice = MODES[mode]
+    priority, nice, slice_us = MODES[mode]
     overrides = [
         "tracking=none",
         "hardware=mock",
@@ -57,6 +65,7 @@ def _cfg(rate_hz: float, mode: str, in_process: bool):
         f"hardware.rate_hz={rate_hz}",
         f"hardware.loop.priority={priority}",
         f"hardware.loop.nice={nice}",
+        f"hardware.loop.slice_us={slice_us}",
         f"hardware.loop.process={not in_process}",
     ]
     with initialize_config_dir(config_dir=str(shipped_conf()), version_base="1.3"):
@@ -89,14 +98,15 @@ def run_process(rate_hz: float, mode: str, seconds: float, run_dir: Path) -> dic
     missed = int(rows[-1, COL["missed_total"]] - before[-1, COL["missed_total"]])
     elapsed = float(rows[-1, COL["t_s"]] - before[-1, COL["t_s"]])
     out = _figures(rows[:, COL["latency_s"]], rows[:, COL["compute_s"]], len(rows), missed, elapsed)
-    return {**out, "scheduler": _granted(got.get("scheduler", "?"), got.get("priority"), got.get("nice"))}
+    granted = _granted(got.get("scheduler", "?"), got.get("priority"), got.get("nice"), got.get("slice_us"))
+    return {**out, "scheduler": granted}
 
 
 def run_thread(rate_hz: float, mode: str, seconds: float, run_dir: Path) -> dict:
     """The baseline: the loop ticking on the calling thread of this (busy) process."""
     cfg = _cfg(rate_hz, mode, in_process=True)
     mock = build_device(cfg, build_world(cfg), run_dir)
-    priority, _ = MODES[mode]
+    priority, _, _ = MODES[mode]
     rt = priority > 0
     got = apply_realtime(RealtimeRequest(priority=priority)) if rt else None
     try:
@@ -115,8 +125,10 @@ def run_thread(rate_hz: float, mode: str, seconds: float, run_dir: Path) -> dict
     return {**out, "scheduler": _granted(got.scheduler, got.priority, 0) if got else "SCHED_OTHER nice 0"}
 
 
-def _granted(scheduler: str, priority: int | None, nice: int | None) -> str:
-    return f"{scheduler} {priority}" if scheduler == "SCHED_FIFO" else f"{scheduler} nice {nice}"
+def _granted(scheduler: str, priority: int | None, nice: int | None, slice_us: float | None = None) -> str:
+    if scheduler == "SCHED_FIFO":
+        return f"{scheduler} {priority}"
+    return f"{scheduler} nice {nice}" + (f" slice {slice_us:g} µs" if slice_us else "")
 
 
 @contextlib.contextmanager
@@ -186,7 +198,7 @@ def main() -> None:
 
 def _row(load: str, where: str, rate: float, mode: str, r: dict) -> str:
     return (
-        f"{load:30s} {where:15s} {rate:6.0f} Hz  {mode:8s} (got {r['scheduler']:17s})  "
+        f"{load:30s} {where:15s} {rate:6.0f} Hz  {mode:18s} (got {r['scheduler']:31s})  "
         f"achieved {r['achieved_hz']:7.1f} Hz  missed {r['missed_pct']:7.3f} %  "
         f"jitter p99 {r['jitter_p99_us']:7.0f} µs  "
         f"latency p99 {r['latency_p99_us']:7.0f} µs  compute median {r['compute_median_us']:5.0f} µs"
@@ -203,7 +215,8 @@ def _targets(results: list[tuple[str, str, float, str, dict]]) -> None:
 
     medians = [r["compute_median_us"] for *_, r in own]
     checks = [
-        ("200 Hz beside the load, no RT priority (nice -10): < 0.1 %", worst(200.0, "nice -10"), 0.1),
+        ("200 Hz beside the load, no RT priority (nice -10 slice 100): < 0.1 %", worst(200.0, NO_RT), 0.1),
+        ("  the same with the kernel's slice, nice -10 (for comparison)", worst(200.0, "nice -10"), 0.1),
         ("  the same at nice 0 (for comparison)", worst(200.0, "nice 0"), 0.1),
         ("200 Hz beside the load, SCHED_FIFO: 0 missed", worst(200.0, "FIFO 80"), 0.0),
         ("1 kHz beside the load, SCHED_FIFO: < 1 % missed", worst(1000.0, "FIFO 80"), 1.0),
@@ -212,7 +225,7 @@ def _targets(results: list[tuple[str, str, float, str, dict]]) -> None:
     print("targets (worst loaded row of the loop process, missed in %):")
     for text, value, limit in checks:
         ok = value <= limit if limit == 0.0 or "compute" in text else value < limit
-        print(f"  {'met ' if ok else 'MISS'}  {text:62s} {value:8.3f}")
+        print(f"  {'met ' if ok else 'MISS'}  {text:70s} {value:8.3f}")
     base = [(load, rate, mode, r) for load, where, rate, mode, r in results if where == "session thread"]
     for load, rate, mode, r in base:
         new = next(x for lo, ra, m, x in own if lo == load and ra == rate and m == mode)

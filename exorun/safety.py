@@ -25,6 +25,8 @@ TEMPERATURE_CUTOFF_RANGE_C = (40.0, 100.0)
 REPLY_TIMEOUT_RANGE_S = (1e-4, 0.1)  # how long the driver waits for a motor's reply
 MIN_RATE_HZ = 10.0  # the slowest control loop the config accepts (ticks per second)
 MAX_RATE_HZ = 5000.0  # the fastest
+# The bounds Linux clamps a task's own scheduler slice to (sched_setattr, 6.12+): the loop's `slice_us`.
+SLICE_MIN_US, SLICE_MAX_US = 100, 100_000
 # Upper bounds of the loop's own timing limits (the lower bounds are > 0 or >= 0, below).
 WATCHDOG_MAX_S = 1.0
 FADE_MAX_S = 2.0

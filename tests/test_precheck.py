@@ -32,6 +32,7 @@ BAD = [
     ([], "threads=0"),
     (["hardware=mock"], "hardware.safety.torque_limit_nm=500"),
     (["hardware=mock"], "hardware.loop.priority=120"),
+    (["hardware=mock"], "hardware.loop.slice_us=50"),
     (["hardware=mock"], "hardware.rate_hz=5"),
     (["model=nlp"], "model.min_confidence=2"),
     (["framework=f4"], "framework.max_iterations=0"),

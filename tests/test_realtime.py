@@ -106,6 +106,11 @@ def test_an_empty_request_changes_nothing_and_reads_the_kernel():
         ({"cpu": True}, "`cpu`", "may run on"),
         ({"lock_memory": 1}, "`lock_memory`", "true or false"),
         ({"gc_freeze": "yes"}, "`gc_freeze`", "true or false"),
+        ({"slice_us": 50}, "`slice_us`", "100 to 100000"),
+        ({"slice_us": 100_001}, "`slice_us`", "100 to 100000"),
+        ({"slice_us": -1}, "`slice_us`", "100 to 100000"),
+        ({"slice_us": 100.0}, "`slice_us`", "100 to 100000"),
+        ({"slice_us": True}, "`slice_us`", "100 to 100000"),
     ],
 )
 def test_invalid_requests_name_the_field_and_range(kwargs, field, allowed):
@@ -144,3 +149,38 @@ def test_nice_is_granted_with_the_privilege_and_refused_without():
     (line,) = out["refused"]["refused"]
     assert line.startswith("nice -15 refused (PermissionError") and "CAP_SYS_NICE" in line
     assert out["refused"]["nice"] > -15
+
+
+def _kernel_at_least(major: int, minor: int) -> bool:
+    release = os.uname().release.split("-")[0].split(".")
+    return (int(release[0]), int(release[1])) >= (major, minor)
+
+
+def test_a_short_slice_is_granted_on_eevdf_kernels_and_said_otherwise():
+    out = in_child("""
+        before = apply_realtime(RealtimeRequest())
+        mode = apply_realtime(RealtimeRequest(nice=0, slice_us=100))
+        print(json.dumps(dict(before=before.to_dict(), mode=mode.to_dict(), line=mode.summary_line(),
+                              policy=os.sched_getscheduler(0))))
+    """)
+    mode = out["mode"]
+    assert out["policy"] == os.SCHED_OTHER  # a slice is the ordinary scheduler's: no RT class asked for
+    if _kernel_at_least(6, 12):  # EEVDF with per-task slices: granted and read back
+        assert mode["slice_us"] == 100 and mode["refused"] == []
+        assert out["before"]["slice_us"] not in (None, 100)  # the kernel's own default, read back as well
+        assert "slice 100 µs" in out["line"]
+    else:  # an older kernel ignores the request: said, with what would honour it
+        assert any("Linux 6.12" in line for line in mode["refused"])
+
+
+@ROOT_ONLY
+def test_a_slice_never_drops_an_inherited_real_time_policy():
+    # Started under `chrt -f` (priority 0: keep the inherited scheduler): asking for a slice, an
+    # ordinary-scheduler setting, must not move the loop back to the ordinary scheduler.
+    out = in_child("""
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(5))
+        mode = apply_realtime(RealtimeRequest(slice_us=100))
+        print(json.dumps(dict(mode=mode.to_dict(), policy=os.sched_getscheduler(0))))
+    """)
+    assert out["policy"] == os.SCHED_FIFO and out["mode"]["scheduler"] == "SCHED_FIFO"
+    assert out["mode"]["priority"] == 5

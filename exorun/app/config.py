@@ -400,6 +400,8 @@ def _validate_loop(cfg: DictConfig) -> None:
         )
     _fixed(cfg, "hardware.loop.priority")
     _fixed(cfg, "hardware.loop.nice")
+    if "slice_us" in cfg.hardware.loop:  # a run recorded before the key existed resumes with the kernel's slice
+        _fixed(cfg, "hardware.loop.slice_us")
     cpu = _get(cfg, "hardware.loop.cpu")
     if cpu is not None:
         _int(cfg, "hardware.loop.cpu", 0, (os.cpu_count() or 1) - 1)

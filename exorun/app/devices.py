@@ -73,7 +73,14 @@ def build_loop_process(cfg: DictConfig, world: SimWorld | None, run_dir: Path) -
     else:
         build, args, scene = build_exo_in_loop, (plain, str(run_dir)), None
     try:
-        rt = RealtimeRequest(int(loop.priority), loop.cpu, bool(loop.lock_memory), bool(loop.gc_freeze), int(loop.nice))
+        rt = RealtimeRequest(
+            int(loop.priority),
+            loop.cpu,
+            bool(loop.lock_memory),
+            bool(loop.gc_freeze),
+            int(loop.nice),
+            int(loop.get("slice_us", 0)),  # a run recorded before the key existed: the kernel's slice
+        )
     except ValueError as exc:
         raise ConfigError(f"`hardware.loop`: {exc}") from None
     spec = LoopSpec(

@@ -12,6 +12,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
+from exorun.errors import ConfigError
 from exorun.safety import (
     DELAY_MAX_S,
     FADE_MAX_S,
@@ -21,6 +22,8 @@ from exorun.safety import (
     RAMP_MAX_S,
     REPLY_TIMEOUT_RANGE_S,
     SCALE_MAX_PCT,
+    SLICE_MAX_US,
+    SLICE_MIN_US,
     TEMPERATURE_CUTOFF_RANGE_C,
 )
 from exorun.settings import check_bool, check_integer, check_number
@@ -34,6 +37,17 @@ def _number(lo: float | None, hi: float | None = None, open_lo: bool = False) ->
 
 def _integer(lo: int, hi: int | None = None) -> Check:
     return lambda key, value: check_integer(key, value, lo, hi)
+
+
+def _slice_us(key: str, value: Any) -> int:
+    """0 (the kernel's own slice) or what the kernel accepts as a task's own slice."""
+    check_integer(key, value, 0, SLICE_MAX_US)
+    if 0 < value < SLICE_MIN_US:
+        raise ConfigError(
+            f"`{key}` = {value} is out of range: give {SLICE_MIN_US}–{SLICE_MAX_US} µs (Linux's bounds for a "
+            "task's own time slice), or 0 for the kernel's default."
+        )
+    return value
 
 
 FIXED: dict[str, Check] = {
@@ -67,6 +81,7 @@ FIXED: dict[str, Check] = {
     "hardware.loop.process": check_bool,
     "hardware.loop.priority": _integer(0, 99),
     "hardware.loop.nice": _integer(-20, 19),
+    "hardware.loop.slice_us": _slice_us,
     "hardware.loop.lock_memory": check_bool,
     "hardware.loop.gc_freeze": check_bool,
     # At least a few heartbeats (10 ms apart) and a few ticks; at most what a wearer should

@@ -1,11 +1,21 @@
 """Real-time settings for the control-loop process (the sole owner of the CAN bus).
 
-`apply_realtime` asks the kernel for SCHED_FIFO, a CPU, locked memory and a frozen garbage
-collector, and reports what it got: a refusal (no privilege, a limit, a container) is recorded
+`apply_realtime` asks the kernel for SCHED_FIFO, a CPU, locked memory, a frozen garbage
+collector and, for the ordinary scheduler, a nice value and a short time slice, and reports what
+it got: a refusal (no privilege, a limit, a container) is recorded
 with what to change, never raised, so a session on an ordinary laptop still runs, just with
 looser deadlines. It also reports whether the kernel is PREEMPT_RT and the RT throttle: a
 SCHED_FIFO loop that uses more of each period than the throttle allows is stopped by the kernel
 for the rest of its period (`rt_budget_warning`).
+
+The slice is what keeps deadlines without real-time privilege. Linux's ordinary scheduler (EEVDF,
+6.6 on) gives each task a virtual deadline one slice after it becomes eligible, and from 6.12 a task
+may ask for its own slice (sched_setattr's sched_runtime, 0.1–100 ms): a loop that sleeps most of
+its period and asks for 0.1 ms wakes with the earliest deadline and preempts the busy tasks at once.
+Measured on the 2-core VM beside three CPU-bound processes at 200 Hz: the p99 wake-up delay went
+from ≈ 4 ms (the default 1.4 ms slice, nice 0 or −10) to 0.1–0.4 ms. Nice alone changes a task's
+share of the CPU, not how soon it runs after waking. A kernel before 6.12 ignores the request; the
+slice read back says so.
 
 Scheduler and affinity calls with pid 0 act on the calling thread (Linux): call
 `apply_realtime` from the loop's own thread; threads it starts afterwards inherit both.
@@ -21,9 +31,13 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
+from exorun.safety import SLICE_MAX_US, SLICE_MIN_US
+
 FIFO_MAX_PRIORITY = 99  # Linux: sched_get_priority_max(SCHED_FIFO)
 # mlockall flags of x86, arm and most architectures (alpha, powerpc and sparc differ).
 MCL_CURRENT, MCL_FUTURE = 1, 2
+# sched_setattr/sched_getattr (x86_64, aarch64): the C library wraps neither in most versions.
+_SYSCALLS = {"x86_64": (314, 315), "aarch64": (274, 275)}
 # Warn once a loop's compute share of its period passes this fraction of the RT budget: tick
 # times jitter, and one long tick over the budget is enough to be throttled for the period.
 BUDGET_WARN_FRACTION = 0.8
@@ -41,10 +55,16 @@ class RealtimeRequest:
     lock_memory: bool = False  # mlockall(MCL_CURRENT | MCL_FUTURE): no page faults mid-tick
     gc_freeze: bool = False  # collect, freeze, disable: no collector pause mid-tick
     nice: int = 0  # the ordinary scheduler's weight (−20…19): what counts when SCHED_FIFO is not used
+    slice_us: int = 0  # the ordinary scheduler's slice for this thread (100–100000 µs); 0: the kernel's
 
     def __post_init__(self) -> None:
         if not _is_int(self.nice) or not -20 <= self.nice <= 19:
             raise ValueError(f"`nice` = {self.nice!r}: use a whole number from -20 (most CPU) to 19.")
+        if not _is_int(self.slice_us) or not (self.slice_us == 0 or SLICE_MIN_US <= self.slice_us <= SLICE_MAX_US):
+            raise ValueError(
+                f"`slice_us` = {self.slice_us!r}: use a whole number of microseconds from {SLICE_MIN_US} to "
+                f"{SLICE_MAX_US} (the ordinary scheduler's time slice), or 0 for the kernel's own."
+            )
         if not _is_int(self.priority) or not 0 <= self.priority <= FIFO_MAX_PRIORITY:
             raise ValueError(
                 f"`priority` = {self.priority!r}: use a whole number from 1 to {FIFO_MAX_PRIORITY} "
@@ -75,6 +95,7 @@ class RealtimeMode:
     preempt_rt: bool
     rt_budget: float | None  # sched_rt_runtime_us / sched_rt_period_us; None: unknown or no throttle
     nice: int = 0  # the thread's nice value (what the ordinary scheduler weighs it by)
+    slice_us: float | None = None  # the ordinary scheduler's slice read back; None: the kernel does not say
 
     def to_dict(self) -> dict[str, Any]:
         """For summary.json (tuples as lists)."""
@@ -85,7 +106,7 @@ class RealtimeMode:
         sched = (
             f"{self.scheduler} {self.priority}"
             if self.scheduler == "SCHED_FIFO"
-            else f"{self.scheduler} nice {self.nice}"
+            else f"{self.scheduler} nice {self.nice}" + (f" slice {self.slice_us:g} µs" if self.slice_us else "")
         )
         memory = "memory locked" if self.memory_locked else "memory not locked"
         kernel = "PREEMPT_RT kernel" if self.preempt_rt else "kernel not PREEMPT_RT"
@@ -129,6 +150,10 @@ def apply_realtime(req: RealtimeRequest) -> RealtimeMode:
                 f"nice {req.nice} refused ({_why(exc)}): run as root (CAP_SYS_NICE), or allow it "
                 f"(/etc/security/limits.conf `@exorun - nice {req.nice}`)"
             )
+    if req.slice_us:  # after nice, which it keeps; before FIFO, under which it waits if FIFO is refused
+        problem = _set_slice(req.slice_us)
+        if problem:
+            refused.append(problem)
     if req.priority:  # last: everything above ran at normal priority
         p = req.priority
         try:
@@ -150,7 +175,60 @@ def apply_realtime(req: RealtimeRequest) -> RealtimeMode:
         preempt_rt=_preempt_rt(),
         rt_budget=_rt_budget(),
         nice=os.getpriority(os.PRIO_PROCESS, 0),
+        slice_us=_slice_us(),
     )
+
+
+def _set_slice(slice_us: int) -> str | None:
+    """Ask for this ordinary-scheduler slice; a line saying what to change when it is not granted."""
+    calls = _SYSCALLS.get(os.uname().machine)
+    if calls is None:
+        return f"a {slice_us} µs slice refused: sched_setattr is not known here ({os.uname().machine})"
+    if os.sched_getscheduler(0) != os.SCHED_OTHER:
+        return None  # started under `chrt` (an inherited real-time policy): setting a slice would drop it
+    nice = os.getpriority(os.PRIO_PROCESS, 0)
+    attr = _SchedAttr(ctypes.sizeof(_SchedAttr), os.SCHED_OTHER, 0, nice, 0, slice_us * 1000)
+    libc = ctypes.CDLL(None, use_errno=True)
+    if libc.syscall(calls[0], 0, ctypes.byref(attr), 0) != 0:
+        code = ctypes.get_errno()
+        return f"a {slice_us} µs slice refused ({os.strerror(code)}): the loop keeps the kernel's default slice"
+    got = _slice_us()
+    if got is None or abs(got - slice_us) > 0.5:
+        return (
+            f"a {slice_us} µs slice is not honoured by this kernel ({os.uname().release}; read back: "
+            f"{'nothing' if got is None else f'{got:g} µs'}): custom slices need Linux 6.12 or later (EEVDF)"
+        )
+    return None
+
+
+def _slice_us() -> float | None:
+    """The calling thread's ordinary-scheduler slice (sched_getattr's sched_runtime), in µs; None
+    where the kernel reports none (before 6.12, or another scheduler class)."""
+    calls = _SYSCALLS.get(os.uname().machine)
+    if calls is None:
+        return None
+    attr = _SchedAttr()
+    libc = ctypes.CDLL(None, use_errno=True)
+    if libc.syscall(calls[1], 0, ctypes.byref(attr), ctypes.sizeof(attr), 0) != 0:
+        return None
+    if attr.sched_policy != os.SCHED_OTHER or not attr.sched_runtime:
+        return None
+    return attr.sched_runtime / 1000
+
+
+class _SchedAttr(ctypes.Structure):
+    """struct sched_attr, SCHED_ATTR_SIZE_VER0 (48 bytes; the kernel accepts it from every version)."""
+
+    _fields_ = [
+        ("size", ctypes.c_uint32),
+        ("sched_policy", ctypes.c_uint32),
+        ("sched_flags", ctypes.c_uint64),
+        ("sched_nice", ctypes.c_int32),
+        ("sched_priority", ctypes.c_uint32),
+        ("sched_runtime", ctypes.c_uint64),
+        ("sched_deadline", ctypes.c_uint64),
+        ("sched_period", ctypes.c_uint64),
+    ]
 
 
 def rt_budget_warning(tick_compute_s: float, period_s: float, budget: float | None) -> str | None:
