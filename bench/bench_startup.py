@@ -98,6 +98,16 @@ def main() -> None:
                 unit="s",
                 note="target ≤ 0.5 s" if name.startswith(("out of range", "exorun --help", "cross-key")) else "",
             )
+        if name in CROSS:  # the first command line with these group choices composes them once
+            record(
+                "startup",
+                name.replace("cross-key", "cross-key, cold cache"),
+                baseline="full Hydra path",
+                baseline_value=base,
+                value=median([s.wall_s for s in samples[(name, "front door, cold")]]),
+                unit="s",
+                note="once per new set of group choices (then warm): composes them with Hydra, then refuses",
+            )
     print("vs base: the last row's median wall time ÷ this row's (the Hydra path; cache off; exorun.app.cli's import)")
 
 

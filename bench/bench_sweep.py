@@ -12,8 +12,9 @@ in a real sweep; pass --sessions to change it), interleaved repetitions (the ord
 round), wall and CPU time (the sweep's process and every process it waited for, workers included),
 the load printed with every figure, and every job's summary compared across the variants: the
 speed-up counts only if the results are identical. Beside every round it also measures how much
-of the two cores is free (two CPU-bound processes against one: 2.00 on an idle machine): on a
-machine shared with other work that, not the launcher, caps what two workers can gain. Headline
+of the two cores is free, twice: two counting loops against one (2.00 on an idle machine), and two
+of the sweep's own sessions side by side against one alone, which also counts what the two cores
+share (caches, a host's other tenants): that, not the launcher, caps what two workers can gain. Headline
 rows (bench/table.py): the pool with two workers against today, and two workers against one.
 
     python3 bench/bench_sweep.py                  # 36 sessions, 2 repetitions, all but joblib
@@ -26,6 +27,7 @@ from __future__ import annotations
 import argparse
 import json
 import multiprocessing
+import os
 import shutil
 import subprocess
 import sys
@@ -99,6 +101,29 @@ def headroom() -> float:
     return 2 * alone / (time.perf_counter() - start)
 
 
+def session_headroom(tmp: Path) -> float:
+    """The same probe with the sweep's own work: one simulated session (the sweep's settings, in a
+    process of its own) alone, then two side by side. Sessions read and write memory far more than
+    a counting loop, so where the two cores share caches or a host's other tenants are busy, two of
+    them run slower each than one alone: this is the ceiling two workers can reach, measured."""
+    env = {**os.environ, "PYTHONWARNINGS": "ignore", **{v: "1" for v in measure.THREAD_VARS}}
+
+    def session(i: int) -> subprocess.Popen:
+        cmd = [sys.executable, "-m", "exorun.app.cli", *FIXED, "seed=99", f"hydra.run.dir={tmp}/probe{i}"]
+        return subprocess.Popen(cmd, env=env, cwd=tmp, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+
+    start = time.perf_counter()
+    session(0).wait()
+    alone = time.perf_counter() - start
+    start = time.perf_counter()
+    for proc in [session(1), session(2)]:
+        proc.wait()
+    both = time.perf_counter() - start
+    for i in range(3):
+        shutil.rmtree(tmp / f"probe{i}", ignore_errors=True)
+    return 2 * alone / both
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--sessions", type=int, default=36, help="jobs in the sweep (a multiple of 3: p1, p2, p3)")
@@ -119,20 +144,23 @@ def main() -> None:
     print(f"sweep of {jobs} simulated sessions (user=p1,p2,p3 × {seeds} seeds, {' '.join(FIXED)}), whole processes")
     print(measure.machine_line(threads=1), f"(every process: {'/'.join(measure.THREAD_VARS)}=1)")
     room: list[float] = []
+    room_sessions: list[float] = []
 
-    def probe() -> measure.Sample:
+    def probe(tmp: Path) -> measure.Sample:
         room.append(headroom())
+        room_sessions.append(session_headroom(tmp))
         return measure.Sample(0.0, 0.0)
 
     with tempfile.TemporaryDirectory(prefix="exorun-bench-sweep-") as tmp:
         cases = {name: case(*VARIANTS[name], seeds, Path(tmp), results[name]) for name in names}
-        got = measure.interleaved({**cases, "headroom": probe}, args.repeats)
+        got = measure.interleaved({**cases, "headroom": lambda: probe(Path(tmp))}, args.repeats)
     got.pop("headroom")
     print(f"{args.repeats} interleaved repetitions; median (min–max)")
     print(measure.machine_line(threads=1))
     print(
         f"free parallelism beside the runs (two CPU-bound processes against one; 2.00 on two idle cores): "
-        f"{measure.spread(room, fmt='.2f')}"
+        f"{measure.spread(room, fmt='.2f')}; with the sweep's own work (two sessions side by side against one): "
+        f"{measure.spread(room_sessions, fmt='.2f')}"
     )
     base = measure.median([s.wall_s for s in got["today"]])
     print(f"{'variant':20} {'wall s':>22} {'CPU s':>22} {'sessions/min':>13} {'vs today':>9}")
@@ -147,7 +175,10 @@ def main() -> None:
     if not same:
         raise SystemExit("the variants' results differ: no speed-up counts")
     per_min = {name: 60 * jobs / measure.median([s.wall_s for s in samples]) for name, samples in got.items()}
-    note = f"{jobs} sessions, median of {args.repeats} interleaved; free parallelism {measure.median(room):.2f} of 2"
+    note = (
+        f"{jobs} sessions, median of {args.repeats} interleaved; free parallelism {measure.median(room):.2f} of 2, "
+        f"{measure.median(room_sessions):.2f} with sessions"
+    )
     if "exorun, pool ×2" in per_min:
         measure.record(
             BENCH,

@@ -21,6 +21,12 @@ from tests.test_precheck import full_path_message
 
 ROOT = conf_dir()
 
+
+@pytest.fixture(autouse=True)
+def _own_cache(monkeypatch, tmp_path_factory) -> None:
+    """A cache of this module's own, whatever EXORUN_COMPOSE_CACHE says outside (`off` included)."""
+    monkeypatch.setenv(CACHE_ENV, str(tmp_path_factory.getbasetemp() / "compose-cache"))
+
 # Each refused only against another key (or a settings class's rule between its own fields).
 CROSS = [
     ["hardware=mock", "hardware.safety.watchdog_s=0.005"],  # < two ticks at 200 Hz
@@ -94,6 +100,12 @@ def test_it_refuses_exactly_what_validation_refuses(argv: list[str]) -> None:
         ["session.no_such_key=1"],  # Hydra's "Could not override": its message, not ours
         ["session=5"],  # a whole section replaced: the full path words it
         ["session.trial_walk_s=${oc.env:WALK}"],
+        ["track.tasks.x=1"],  # a word where a list wants an index: Hydra's "Error merging override"
+        ["hardware=mock", "hardware.motors[1].id=1"],  # not Hydra's key grammar (OmegaConf would read it)
+        ["hardware=mock", "hydra.run.dir=/tmp/x", "hardware.safety.watchdog_s=0.005"],  # output checks first
+        ["hydra.job.chdir=true", "user.kind=human"],  # exorun's own refusal of the key comes first
+        ["user=null", "seed=1"],  # a required group left empty: the CLI's own message
+        ["participant=human", "user=human", "store=lab", "user.id=01e3"],  # Hydra reads `01e3` as a string
     ],
     ids=lambda a: " ".join(a) or "defaults",
 )
@@ -101,9 +113,20 @@ def test_what_it_cannot_reproduce_is_left_to_the_full_path(argv: list[str]) -> N
     assert config_for(argv, ROOT) is None
 
 
-def test_hydra_settings_on_the_command_line_do_not_stop_the_check() -> None:
-    argv = ["hardware=mock", "hydra.run.dir=/tmp/x", "hardware.safety.watchdog_s=0.005"]
-    assert "watchdog_s" in (refused_config(argv, ROOT) or "")
+def test_an_unwritable_launch_folder_is_said_first_as_on_the_full_path(monkeypatch, tmp_path: Path) -> None:
+    # The full path checks where the run will go before Hydra composes: so does the early check.
+    locked = tmp_path / "ro"
+    locked.mkdir()
+    monkeypatch.chdir(locked)
+    locked.chmod(0o500)
+    try:
+        message = refused_config(["hardware=mock", "hardware.safety.watchdog_s=0.005"], ROOT) or ""
+    finally:
+        locked.chmod(0o700)
+    if os.geteuid() == 0:  # root writes anywhere: the watchdog is what is refused
+        assert "watchdog_s" in message
+    else:
+        assert message.startswith("cannot write into")
 
 
 def test_a_corrupt_entry_is_composed_again(monkeypatch, tmp_path: Path) -> None:
@@ -160,3 +183,22 @@ def test_the_front_door_refuses_a_cross_key_value_without_hydra(tmp_path: Path) 
         assert "`hardware.safety.watchdog_s` = 0.005 is out of range" in run.stderr
         assert "Traceback" not in run.stderr
     assert len(list(tmp_path.glob("*.json"))) == 1
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    "argv",
+    [["hardware=mock", "hardware.safety.watchdog_s=0.005"], ["participant=human", "user=p1"]],
+    ids=" ".join,
+)
+def test_the_front_door_says_what_the_full_cli_says(argv: list[str], tmp_path: Path) -> None:
+    env = {**os.environ, CACHE_ENV: str(tmp_path / "cache"), "COLUMNS": "400"}
+    run = lambda module: subprocess.run(  # noqa: E731
+        [sys.executable, "-m", module, *argv], capture_output=True, text=True, timeout=120, env=env, cwd=tmp_path
+    )
+    run("exorun.app.entry")  # fills the cache
+    early, full = run("exorun.app.entry"), run("exorun.app.cli")
+    assert early.returncode == full.returncode == 2
+    said = [" ".join(p.stderr.split()) for p in (early, full)]
+    assert said[0] == said[1] and said[0].startswith("exorun: ConfigError:")
+    assert not (tmp_path / "outputs").exists()  # neither left a directory behind

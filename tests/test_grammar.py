@@ -391,6 +391,7 @@ def test_the_packaged_lexicon_reads_the_same_with_either_yaml_loader() -> None:
     # read the very data the pure-Python safe loader reads.
     from exorun.sim.speech import packaged_lexicon, parse_lexicon
 
+    if not hasattr(yaml, "CSafeLoader"):
+        pytest.skip("this PyYAML is built without libyaml: packaged_lexicon uses the pure-Python loader")
     text = resources.files("exorun.sim").joinpath("lexicon.yaml").read_text(encoding="utf-8")
     assert packaged_lexicon() == parse_lexicon(yaml.load(text, Loader=yaml.SafeLoader))
-    assert hasattr(yaml, "CSafeLoader")  # the fast path is the one taken here

@@ -169,8 +169,8 @@ def test_a_short_slice_is_granted_on_eevdf_kernels_and_said_otherwise():
         assert mode["slice_us"] == 100 and mode["refused"] == []
         assert out["before"]["slice_us"] not in (None, 100)  # the kernel's own default, read back as well
         assert "slice 100 µs" in out["line"]
-    else:  # an older kernel ignores the request: said, with what would honour it
-        assert any("Linux 6.12" in line for line in mode["refused"])
+    else:  # an older kernel (or a sandbox) ignores or refuses the request: said, never raised
+        assert any("100 µs slice" in line for line in mode["refused"])
 
 
 @ROOT_ONLY
@@ -184,3 +184,16 @@ def test_a_slice_never_drops_an_inherited_real_time_policy():
     """)
     assert out["policy"] == os.SCHED_FIFO and out["mode"]["scheduler"] == "SCHED_FIFO"
     assert out["mode"]["priority"] == 5
+
+
+def test_a_slice_problem_is_not_reported_once_sched_fifo_is_granted():
+    # FIFO makes the ordinary scheduler's slice irrelevant: no line about it on a real-time start.
+    out = in_child("""
+        mode = apply_realtime(RealtimeRequest(priority=10, slice_us=100))
+        print(json.dumps(dict(mode=mode.to_dict())))
+    """)
+    mode = out["mode"]
+    if mode["scheduler"] == "SCHED_FIFO":
+        assert not any("slice" in line for line in mode["refused"])
+    else:  # FIFO refused (not root): then the slice is what the loop runs with, or says why not
+        assert mode["slice_us"] == 100 or any("100 µs slice" in line for line in mode["refused"])

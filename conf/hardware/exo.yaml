@@ -33,7 +33,7 @@ loop:                     # the control loop runs in its own process, the sole o
   # Real-time settings of the loop process, taken when the kernel allows them and reported in
   # summary.json (device.process.realtime) either way; only real time uses them.
   priority: 80            # SCHED_FIFO priority 1–99 (0: the ordinary scheduler)
-  nice: -10               # the ordinary scheduler's weight (-20…19), what counts when FIFO is off or refused
+  nice: -10               # the ordinary scheduler's weight (-20…19): its CPU share when FIFO is off or refused
   slice_us: 100           # the ordinary scheduler's time slice (Linux ≥ 6.12; 100–100000, 0: the kernel's): wakes the loop first
   cpu: null               # pin the loop process to this CPU (null: any)
   lock_memory: true       # mlockall: no page faults in the tick path

@@ -25,6 +25,7 @@ from rich.console import Console
 from exorun.app import launcher, sweep_check
 from exorun.app.config import SOURCE_CONF, Objective, check_objective, conf_is_packaged, validate
 from exorun.app.factory import build_components, session_spec
+from exorun.app.outputs import check_writable
 from exorun.app.protocol_study import shipped_protocol, with_package_line
 from exorun.app.sweep import TrialFailed, is_optimiser, objective_value, record_failed_job, trial_failed_message
 from exorun.app.ui import SessionProgress
@@ -337,24 +338,6 @@ def _first_missing(path: Path) -> Path:
     while not path.parent.exists() and path.parent != path:
         path = path.parent
     return path
-
-
-def check_writable(target: Path) -> None:
-    """Hydra creates the output directory before exorun runs: say now, in one paragraph, if
-    it cannot (a file on the path, a read-only or unwritable location)."""
-    existing = target
-    while not existing.exists() and existing != existing.parent:
-        existing = existing.parent
-    if not existing.is_dir():
-        raise ConfigError(
-            f"cannot create {target}: {existing} is a file where a directory is expected. "
-            "Move it aside, or pass another directory with hydra.run.dir=/path."
-        )
-    if not os.access(existing, os.W_OK | os.X_OK):
-        raise ConfigError(
-            f"cannot write into {existing} (read-only or no permission): run exorun from a writable "
-            "directory, or pass hydra.run.dir=/writable/path (hydra.sweep.dir= for sweeps)."
-        )
 
 
 def check_fresh_run_dir(path: Path, strict: bool = False, sweep: bool = False) -> None:

@@ -8,7 +8,8 @@ torque limit must fit `motor.t_range_nm`, `participant=human` needs a human `use
 whole config, and composing it with Hydra costs a second or more on a small board. Hydra's
 composition depends only on the conf tree and the group choices (`hardware=mock`), not on the
 values set after it (`hardware.safety.watchdog_s=0.005`), so the composed config is kept per set
-of group choices, in a cache keyed by every byte of the conf tree and Hydra's version:
+of group choices, in a cache keyed by every byte of the conf tree and Hydra's and OmegaConf's
+versions:
 
 - a hit: the cached config, the command line's values set on it exactly as Hydra's override
   would set them, then the very validation the full path runs, in a fraction of a second;
@@ -16,9 +17,10 @@ of group choices, in a cache keyed by every byte of the conf tree and Hydra's ve
   then reuses) and the result is stored for next time.
 
 Like the precheck this only ever refuses earlier, with the message the full path gives; it never
-accepts. Whatever it cannot reproduce exactly (a flag, `+key`/`~key`, a value that is not a plain
-scalar, a key the config does not have, a protocol or a resumed run, which decide their sessions'
-config themselves) it leaves to the full path, which checks everything again. A cache that cannot
+accepts. Whatever it cannot reproduce exactly (a flag, `+key`/`~key`, a `hydra.*` key, a value
+that is not a plain scalar, a key the config does not have, a protocol or a resumed run, which
+decide their sessions' config themselves) it leaves to the full path, which checks everything
+again. Entries are small (a few kB) and never evicted: delete the folder to empty it. A cache that cannot
 be written (a read-only home, a full disk) or a corrupt entry read back only costs the speed-up.
 
 `EXORUN_COMPOSE_CACHE` names the cache folder (default `~/.cache/exorun/compose`); `off` turns it
@@ -46,6 +48,9 @@ CACHE_ENV = "EXORUN_COMPOSE_CACHE"
 # resumed run uses its own recorded config, `study` is a protocol file's.
 OWN_CONFIG = ("protocol", "resume", "study")
 _ABSENT = object()
+# A key as Hydra's override grammar reads it (OverrideLexer: ID or INT, dot-separated).
+KEY = re.compile(r"([A-Za-z_][\w\-]*|\d+)(\.([A-Za-z_][\w\-]*|\d+))*")
+NO_CHOICE = ("", "null", "None", "''", '""', "~")  # exorun.app.cli.NO_VALUE
 
 
 def refused_config(argv: list[str], root: Path) -> str | None:
@@ -55,8 +60,10 @@ def refused_config(argv: list[str], root: Path) -> str | None:
     if cfg is None:
         return None
     from exorun.app.config import validate
+    from exorun.app.outputs import check_writable
 
     try:
+        check_writable(Path.cwd() / "outputs")  # what the full path checks before Hydra, so first here too
         validate(cfg)
     except ConfigError as exc:
         return str(exc)
@@ -83,9 +90,14 @@ def config_for(argv: list[str], root: Path) -> Any:
             existing = OmegaConf.select(cfg, key, default=_ABSENT, throw_on_missing=True)
         except MissingMandatoryValue:
             existing = None  # `???`: the person running it supplies it (`user.id=P07`)
+        except Exception:  # e.g. a word where a list wants an index (`track.tasks.x=1`): Hydra's message
+            return None
         if existing is _ABSENT or OmegaConf.is_config(existing):
             return None  # Hydra's own message ("Could not override …"), or a whole section replaced
-        OmegaConf.update(cfg, key, value, merge=False)
+        try:
+            OmegaConf.update(cfg, key, value, merge=False)
+        except Exception:  # whatever OmegaConf refuses, Hydra words its own way
+            return None
     return cfg
 
 
@@ -102,13 +114,17 @@ def _plan(argv: list[str], root: Path) -> tuple[list[str], list[tuple[str, Any]]
         if key in seen or key.split(".")[0] in OWN_CONFIG:
             return None  # a key given twice: Hydra's error; a protocol or resume: its own config
         seen.add(key)
+        if key.split(".")[0].split("/")[0] == "hydra":
+            # Hydra's own settings: the output folder's checks, Hydra's own key checks and another
+            # config folder (`hydra.searchpath`) all come before validation on the full path.
+            return None
         if key in known:
+            if raw in NO_CHOICE:
+                return None  # a required group left empty: the full path's own message
             choices.append(arg)
             continue
-        if key.startswith("hydra.searchpath"):
-            return None  # another config folder may change what the groups compose
-        if key.split(".")[0].split("/")[0] == "hydra":
-            continue  # Hydra's own settings and groups (run dir, launcher): not the job's config
+        if not KEY.fullmatch(key):
+            return None  # not a key Hydra's override grammar reads (`motors[1].id`): its error
         value = plain_value(raw)
         if value is UNKNOWN:
             return None  # a list, a quote, an interpolation, a sweep: Hydra's grammar decides
@@ -139,7 +155,10 @@ def base_config(choices: list[str], root: Path) -> Any:
     except ConfigError:
         return None
     # JSON, not YAML: parsed in a tenth of the time. Unresolved: `${.rate_hz}` follows an override.
-    _store(path, json.dumps(OmegaConf.to_container(cfg, resolve=False)))
+    container = OmegaConf.to_container(cfg, resolve=False)
+    text = json.dumps(container)
+    if json.loads(text) == container:  # JSON keeps it exactly (it would turn an int key into a string)
+        _store(path, text)
     return cfg
 
 
@@ -152,21 +171,27 @@ def cache_dir() -> Path | None:
 
 
 def conf_digest(root: Path) -> str:
-    """Every file of the conf tree (name and bytes) and Hydra's version: what composition reads."""
-    h = hashlib.sha256(f"hydra-core {hydra_version()}\n{root.resolve()}\n".encode())
+    """Every file of the conf tree (name and bytes) and Hydra's and OmegaConf's versions: what
+    composition depends on."""
+    versions = f"hydra-core {package_version('hydra')} omegaconf {package_version('omegaconf', 'version.py')}"
+    h = hashlib.sha256(f"{versions}\n{root.resolve()}\n".encode())
     for path in sorted(p for p in root.rglob("*") if p.is_file() and "__pycache__" not in p.parts):
         h.update(path.relative_to(root).as_posix().encode() + b"\0")
         h.update(hashlib.sha256(path.read_bytes()).digest())
     return h.hexdigest()
 
 
-def hydra_version() -> str:
-    """Hydra's `__version__`, read from its source: importing Hydra (or importlib.metadata) to ask
-    would cost much of what the cache saves."""
-    spec = importlib.util.find_spec("hydra")
+def package_version(package: str, file: str = "__init__.py") -> str:
+    """A package's `__version__`, read from its source: importing Hydra (or importlib.metadata) to
+    ask would cost much of what the cache saves."""
+    spec = importlib.util.find_spec(package)
     if spec is None or spec.origin is None:
         return "absent"
-    found = re.search(r"^__version__\s*=\s*['\"]([^'\"]+)", Path(spec.origin).read_text(encoding="utf-8"), re.M)
+    source = Path(spec.origin).with_name(file)
+    try:
+        found = re.search(r"^__version__\s*=\s*['\"]([^'\"]+)", source.read_text(encoding="utf-8"), re.M)
+    except OSError:
+        return "unknown"
     return found.group(1) if found else "unknown"
 
 

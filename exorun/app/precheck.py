@@ -68,8 +68,8 @@ def plain_value(raw: str) -> Any:
         return low == "true"
     if low == "null":
         return None
-    if ("_" in raw and raw.lstrip("+-")[:1].isdigit()) or re.fullmatch(r"[+-]?0\d+", raw):
-        return UNKNOWN  # `1_000`, `007`: Hydra's number grammar, not Python's, decides
+    if ("_" in raw and raw.lstrip("+-")[:1].isdigit()) or re.match(r"[+-]?0\d", raw):
+        return UNKNOWN  # `1_000`, `007`, `01e3`, `00.5`: Hydra's number grammar (a string), not Python's
     if _INT.fullmatch(raw):
         return int(raw)
     if _FLOAT.fullmatch(raw):

@@ -36,7 +36,9 @@ from exorun.safety import SLICE_MAX_US, SLICE_MIN_US
 FIFO_MAX_PRIORITY = 99  # Linux: sched_get_priority_max(SCHED_FIFO)
 # mlockall flags of x86, arm and most architectures (alpha, powerpc and sparc differ).
 MCL_CURRENT, MCL_FUTURE = 1, 2
-# sched_setattr/sched_getattr (x86_64, aarch64): the C library wraps neither in most versions.
+# sched_setattr/sched_getattr of 64-bit x86_64 and aarch64 userlands (the C library wraps neither
+# in most versions). A 32-bit userland on a 64-bit kernel (32-bit Raspberry Pi OS) numbers them
+# otherwise: `_syscalls` checks the pointer size too, and refuses rather than guess.
 _SYSCALLS = {"x86_64": (314, 315), "aarch64": (274, 275)}
 # Warn once a loop's compute share of its period passes this fraction of the RT budget: tick
 # times jitter, and one long tick over the budget is enough to be throttled for the period.
@@ -150,20 +152,23 @@ def apply_realtime(req: RealtimeRequest) -> RealtimeMode:
                 f"nice {req.nice} refused ({_why(exc)}): run as root (CAP_SYS_NICE), or allow it "
                 f"(/etc/security/limits.conf `@exorun - nice {req.nice}`)"
             )
-    if req.slice_us:  # after nice, which it keeps; before FIFO, under which it waits if FIFO is refused
-        problem = _set_slice(req.slice_us)
-        if problem:
-            refused.append(problem)
+    # After nice, which it keeps; before FIFO, under which it waits in case FIFO is refused.
+    slice_problem = _set_slice(req.slice_us) if req.slice_us else None
     if req.priority:  # last: everything above ran at normal priority
         p = req.priority
         try:
             os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(p))
+            # Granted: the slice, an ordinary-scheduler setting, no longer matters; a kernel that
+            # ignored it is not worth a line on every real-time start-up.
+            slice_problem = None
         except OSError as exc:
             refused.append(
                 f"SCHED_FIFO priority {p} refused ({_why(exc)}): run as root, or raise the limit (`ulimit -r {p}`, "
                 f"/etc/security/limits.conf `@exorun - rtprio {p}`), or start under `chrt -f {p}` (a container also "
                 "needs CAP_SYS_NICE); a PREEMPT_RT kernel keeps deadlines best"
             )
+    if slice_problem:
+        refused.append(slice_problem)
     policy = os.sched_getscheduler(0)
     return RealtimeMode(
         scheduler=_POLICIES.get(policy, f"policy {policy}"),
@@ -179,13 +184,19 @@ def apply_realtime(req: RealtimeRequest) -> RealtimeMode:
     )
 
 
+def _syscalls() -> tuple[int, int] | None:
+    if ctypes.sizeof(ctypes.c_void_p) != 8:
+        return None
+    return _SYSCALLS.get(os.uname().machine)
+
+
 def _set_slice(slice_us: int) -> str | None:
     """Ask for this ordinary-scheduler slice; a line saying what to change when it is not granted."""
-    calls = _SYSCALLS.get(os.uname().machine)
+    calls = _syscalls()
     if calls is None:
-        return f"a {slice_us} µs slice refused: sched_setattr is not known here ({os.uname().machine})"
+        return f"a {slice_us} µs slice refused: sched_setattr is not known for this userland ({os.uname().machine})"
     if os.sched_getscheduler(0) != os.SCHED_OTHER:
-        return None  # started under `chrt` (an inherited real-time policy): setting a slice would drop it
+        return None  # started under `chrt` (another policy: FIFO, RR, BATCH, IDLE): setting a slice would drop it
     nice = os.getpriority(os.PRIO_PROCESS, 0)
     attr = _SchedAttr(ctypes.sizeof(_SchedAttr), os.SCHED_OTHER, 0, nice, 0, slice_us * 1000)
     libc = ctypes.CDLL(None, use_errno=True)
@@ -204,7 +215,7 @@ def _set_slice(slice_us: int) -> str | None:
 def _slice_us() -> float | None:
     """The calling thread's ordinary-scheduler slice (sched_getattr's sched_runtime), in µs; None
     where the kernel reports none (before 6.12, or another scheduler class)."""
-    calls = _SYSCALLS.get(os.uname().machine)
+    calls = _syscalls()
     if calls is None:
         return None
     attr = _SchedAttr()
