@@ -4,6 +4,9 @@ the machine was under when it was measured.
 
     python3 bench/table.py            # the rows of the latest `make bench`
     python3 bench/table.py --clear    # start a new run (make bench does this first)
+
+A benchmark run again after `make bench` (to repeat one figure) replaces its earlier rows: each
+(benchmark, case) is shown once, from its latest run, in the order first recorded.
 """
 
 from __future__ import annotations
@@ -37,7 +40,9 @@ def main() -> None:
     if not RESULTS.is_file():
         print(f"no benchmark rows yet ({RESULTS}); run `make bench`")
         return
-    rows = [json.loads(line) for line in RESULTS.read_text(encoding="utf-8").splitlines() if line.strip()]
+    recorded = [json.loads(line) for line in RESULTS.read_text(encoding="utf-8").splitlines() if line.strip()]
+    latest = {(r["bench"], r["case"]): r for r in recorded}  # dicts keep the first insertion's order
+    rows = list(latest.values())
     print(machine_line())
     head = ("benchmark", "case", "baseline (same run)", "baseline", "exorun", "better by", "load")
     body = [
