@@ -202,3 +202,19 @@ def test_the_front_door_says_what_the_full_cli_says(argv: list[str], tmp_path: P
     said = [" ".join(p.stderr.split()) for p in (early, full)]
     assert said[0] == said[1] and said[0].startswith("exorun: ConfigError:")
     assert not (tmp_path / "outputs").exists()  # neither left a directory behind
+
+
+def test_the_cache_stays_bounded_and_drops_what_a_killed_writer_left(monkeypatch, tmp_path: Path) -> None:
+    monkeypatch.setenv(CACHE_ENV, str(tmp_path))
+    monkeypatch.setattr(composed, "MAX_ENTRIES", 3)
+    for i in range(5):
+        (tmp_path / f"old{i}.json").write_text("{}", encoding="utf-8")
+        os.utime(tmp_path / f"old{i}.json", (1000 + i, 1000 + i))
+    stale, fresh = tmp_path / ".tmp-stale.json", tmp_path / ".tmp-fresh.json"
+    stale.write_text("{", encoding="utf-8")
+    fresh.write_text("{", encoding="utf-8")  # another process writing it right now
+    os.utime(stale, (1000, 1000))
+    refused_config(["participant=human", "user=p1"], ROOT)  # a miss: composes and stores one entry
+    kept = sorted(p.name for p in tmp_path.glob("*.json") if not p.name.startswith("."))
+    assert len(kept) == 3 and "old4.json" in kept and "old3.json" in kept  # the newest old ones, and the new
+    assert not stale.exists() and fresh.exists()

@@ -20,7 +20,7 @@ Like the precheck this only ever refuses earlier, with the message the full path
 accepts. Whatever it cannot reproduce exactly (a flag, `+key`/`~key`, a `hydra.*` key, a value
 that is not a plain scalar, a key the config does not have, a protocol or a resumed run, which
 decide their sessions' config themselves) it leaves to the full path, which checks everything
-again. Entries are small (a few kB) and never evicted: delete the folder to empty it. A cache that cannot
+again. Entries are small (a few kB); past MAX_ENTRIES the oldest are removed. A cache that cannot
 be written (a read-only home, a full disk) or a corrupt entry read back only costs the speed-up.
 
 `EXORUN_COMPOSE_CACHE` names the cache folder (default `~/.cache/exorun/compose`); `off` turns it
@@ -44,6 +44,9 @@ from exorun.app.precheck import UNKNOWN, plain_value
 from exorun.errors import ConfigError
 
 CACHE_ENV = "EXORUN_COMPOSE_CACHE"
+# Kept entries (a few kB each): past this many, the least recently written go first.
+MAX_ENTRIES = 256
+STALE_TMP_S = 3600.0  # a temporary file this old was left by a writer that was killed mid-write
 # Keys that make the CLI build the config another way: a protocol composes a study's sessions, a
 # resumed run uses its own recorded config, `study` is a protocol file's.
 OWN_CONFIG = ("protocol", "resume", "study")
@@ -207,6 +210,7 @@ def _store(path: Path, text: str) -> None:
     """Written whole or not at all (a temporary file renamed over), so a reader never sees half."""
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
+        _prune(path.parent)
         fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp-", suffix=".json")
         try:
             with os.fdopen(fd, "w", encoding="utf-8") as out:
@@ -217,3 +221,24 @@ def _store(path: Path, text: str) -> None:
             raise
     except OSError:
         pass  # a read-only home or a full disk: only the next check's speed-up is lost
+
+
+def _prune(folder: Path) -> None:
+    """Bound the cache: the oldest entries beyond MAX_ENTRIES, and temporary files a killed writer
+    left behind, are removed (another process may remove one at the same moment: that is fine)."""
+    import time
+
+    now = time.time()
+    entries = []
+    for item in folder.iterdir():
+        try:
+            mtime = item.stat().st_mtime
+            if item.name.startswith(".tmp-"):
+                if now - mtime > STALE_TMP_S:
+                    item.unlink(missing_ok=True)
+            elif item.suffix == ".json":
+                entries.append((mtime, item))
+        except OSError:
+            continue
+    for _, item in sorted(entries)[: max(0, len(entries) - MAX_ENTRIES + 1)]:
+        item.unlink(missing_ok=True)
