@@ -24,7 +24,6 @@ from rich.console import Console
 
 from exorun.app import launcher, sweep_check
 from exorun.app.config import SOURCE_CONF, Objective, check_objective, conf_is_packaged, validate
-from exorun.app.factory import build_components, session_spec
 from exorun.app.outputs import check_writable
 from exorun.app.protocol_study import shipped_protocol, with_package_line
 from exorun.app.sweep import TrialFailed, is_optimiser, objective_value, record_failed_job, trial_failed_message
@@ -34,8 +33,6 @@ from exorun.records.jsonl import read_json, read_jsonl
 from exorun.records.lock import LOCK_NAME, DirLock, LockHeld, is_locked
 from exorun.records.validate import check_progress, check_record
 from exorun.reports.table import lap_table
-from exorun.session.faults import injected_faults
-from exorun.session.session import Session
 
 # What Hydra (and our lock) put into a new run directory before exorun writes anything.
 FRESH_ENTRIES = {".hydra", ".hydra-resume", "cli.log", LOCK_NAME}
@@ -103,6 +100,12 @@ def run_session(cfg: DictConfig, run_dir: Path, launch_dir: Path, show_progress:
         ) from None
     if cfg.resume and (run_dir / "summary.json").exists():  # finished: touch nothing, not even the CAN log
         return _finished_summary(run_dir), _finish_tracking(cfg, run_dir)
+    # Here, not at the top: a pool sweep's own process runs no session, and its import of this
+    # module is on the sweep's critical path (its workers' fork server imports them: forkserver.py).
+    from exorun.app.factory import build_components, session_spec
+    from exorun.session.faults import injected_faults
+    from exorun.session.session import Session
+
     parts = build_components(cfg, run_dir, launch_dir)
     parts.interpreter.check()  # a VLM server that is down or lacks the model fails here, before any state
     if not cfg.resume:

@@ -17,6 +17,8 @@ from pathlib import Path
 # what a session imports only as it runs, named here so a worker's first job does not import it.
 SESSION = [
     "exorun.app.cli",
+    "exorun.app.factory",  # the session stack, which the CLI imports only when it runs a session
+    "exorun.session.session",
     "exorun.app.warm",  # the parsers, image library and phrase lexicon a worker's first job warms up
 ]
 # What a job logging to MLflow adds: over a second per process otherwise.
