@@ -40,8 +40,20 @@ def machine_line(threads: int | None = None) -> str:
     pinned = f", thread pools pinned to {threads}" if threads is not None else ""
     return (
         f"machine: {platform.machine()} {os.cpu_count()} cores, Python {platform.python_version()}, "
-        f"load average {one:.2f} (1 min) {five:.2f} (5 min){pinned}"
+        f"load average {one:.2f} (1 min) {five:.2f} (5 min){pinned}{bytecode_note()}"
     )
+
+
+def bytecode_note() -> str:
+    """Start-up figures include compiling exorun's modules in every process when their bytecode is
+    not cached (a checkout run with PYTHONDONTWRITEBYTECODE=1): said, as it changes them."""
+    import importlib.util
+
+    spec = importlib.util.find_spec("exorun.app.cli")
+    if spec is None or spec.origin is None:
+        return ""
+    cached = os.path.exists(importlib.util.cache_from_source(spec.origin))
+    return "" if cached else "; exorun's bytecode NOT cached (every process compiles it)"
 
 
 def pin_threads(n: int = 1) -> dict[str, str]:
