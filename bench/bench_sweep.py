@@ -179,23 +179,17 @@ def main() -> None:
         f"{jobs} sessions, median of {args.repeats} interleaved; free parallelism {measure.median(room):.2f} of 2, "
         f"{measure.median(room_sessions):.2f} with sessions"
     )
-    if "exorun, pool ×2" in per_min:
-        measure.record(
-            BENCH,
-            f"exorun -m, {jobs} sessions: pool ×2 vs today",
-            baseline="today (Hydra's check, basic launcher)",
-            baseline_value=per_min["today"],
-            value=per_min["exorun, pool ×2"],
-            unit="sessions/min",
-            higher_is_better=True,
-            note=note,
-        )
-        if "exorun, pool ×1" in per_min:
+    headlines = [
+        ("today", "vs today", "today (Hydra's check, basic launcher)"),
+        ("exorun, pool ×1", "vs ×1", "pool, 1 worker"),
+    ]
+    for variant, versus, label in headlines:
+        if "exorun, pool ×2" in per_min and variant in per_min:
             measure.record(
                 BENCH,
-                f"exorun -m, {jobs} sessions: pool ×2 vs ×1",
-                baseline="pool, 1 worker",
-                baseline_value=per_min["exorun, pool ×1"],
+                f"exorun -m, {jobs} sessions: pool ×2 {versus}",
+                baseline=label,
+                baseline_value=per_min[variant],
                 value=per_min["exorun, pool ×2"],
                 unit="sessions/min",
                 higher_is_better=True,

@@ -24,7 +24,7 @@ from rich.console import Console
 
 from exorun.app import launcher, sweep_check
 from exorun.app.config import SOURCE_CONF, Objective, check_objective, conf_is_packaged, validate
-from exorun.app.outputs import check_writable
+from exorun.app.outputs import NO_VALUE, check_writable
 from exorun.app.protocol_study import shipped_protocol, with_package_line
 from exorun.app.sweep import TrialFailed, is_optimiser, objective_value, record_failed_job, trial_failed_message
 from exorun.app.ui import SessionProgress
@@ -247,7 +247,6 @@ def protocol_source() -> str | None:
     return str(SOURCE_CONF / "protocol" / f"{choice}.yaml") if not conf_is_packaged() else f"protocols/{choice}.yaml"
 
 
-NO_VALUE = ("", "null", "None", "''", '""', "~")
 PATH_KEYS = ("hydra.run.dir", "hydra.sweep.dir")
 # Config groups a session cannot do without (`protocol` may be null: one session).
 REQUIRED_GROUPS = (

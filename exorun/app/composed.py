@@ -36,10 +36,12 @@ import json
 import os
 import re
 import tempfile
+import time
 from pathlib import Path
 from typing import Any
 
 from exorun.app.groups import groups
+from exorun.app.outputs import NO_VALUE, check_writable
 from exorun.app.precheck import UNKNOWN, plain_value
 from exorun.errors import ConfigError
 
@@ -53,7 +55,6 @@ OWN_CONFIG = ("protocol", "resume", "study")
 _ABSENT = object()
 # A key as Hydra's override grammar reads it (OverrideLexer: ID or INT, dot-separated).
 KEY = re.compile(r"([A-Za-z_][\w\-]*|\d+)(\.([A-Za-z_][\w\-]*|\d+))*")
-NO_CHOICE = ("", "null", "None", "''", '""', "~")  # exorun.app.cli.NO_VALUE
 
 
 def refused_config(argv: list[str], root: Path) -> str | None:
@@ -63,7 +64,6 @@ def refused_config(argv: list[str], root: Path) -> str | None:
     if cfg is None:
         return None
     from exorun.app.config import validate
-    from exorun.app.outputs import check_writable
 
     try:
         check_writable(Path.cwd() / "outputs")  # what the full path checks before Hydra, so first here too
@@ -122,7 +122,7 @@ def _plan(argv: list[str], root: Path) -> tuple[list[str], list[tuple[str, Any]]
             # config folder (`hydra.searchpath`) all come before validation on the full path.
             return None
         if key in known:
-            if raw in NO_CHOICE:
+            if raw in NO_VALUE:
                 return None  # a required group left empty: the full path's own message
             choices.append(arg)
             continue
@@ -226,8 +226,6 @@ def _store(path: Path, text: str) -> None:
 def _prune(folder: Path) -> None:
     """Bound the cache: the oldest entries beyond MAX_ENTRIES, and temporary files a killed writer
     left behind, are removed (another process may remove one at the same moment: that is fine)."""
-    import time
-
     now = time.time()
     entries = []
     for item in folder.iterdir():

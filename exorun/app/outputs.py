@@ -8,6 +8,9 @@ from pathlib import Path
 
 from exorun.errors import ConfigError
 
+# What a command line's `key=` means "nothing" by (`user=null`, `resume=`, `hydra.run.dir=''`).
+NO_VALUE = ("", "null", "None", "''", '""', "~")
+
 
 def check_writable(target: Path) -> None:
     """Hydra creates the output directory before exorun runs: say now, in one paragraph, if
