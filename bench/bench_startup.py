@@ -6,9 +6,10 @@ the same run, interleaved, wall and CPU time.
 
 A value refused against another key is judged on the composed config the front door keeps per set
 of group choices: "warm" reads it from a cache filled before the timing, "cold" starts from an
-empty cache every time (it composes with Hydra once, then refuses). A valid session pays the
-check too: the last rows time one whole session (`tracking=none`) through the front door with the
-cache warm and with it off (`EXORUN_COMPOSE_CACHE=off`, no whole-config check).
+empty cache every time (it composes the group choices once, as Hydra would but without importing
+it: exorun.app.defaults_tree, then refuses). A valid session pays the check too: the last rows
+time one whole session (`tracking=none`) through the front door with the cache warm and with it
+off (`EXORUN_COMPOSE_CACHE=off`: composed afresh for the check).
 
     python3 bench/bench_startup.py --repeats 7
 """

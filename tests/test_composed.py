@@ -27,6 +27,7 @@ def _own_cache(monkeypatch, tmp_path_factory) -> None:
     """A cache of this module's own, whatever EXORUN_COMPOSE_CACHE says outside (`off` included)."""
     monkeypatch.setenv(CACHE_ENV, str(tmp_path_factory.getbasetemp() / "compose-cache"))
 
+
 # Each refused only against another key (or a settings class's rule between its own fields).
 CROSS = [
     ["hardware=mock", "hardware.safety.watchdog_s=0.005"],  # < two ticks at 200 Hz
@@ -145,7 +146,7 @@ def test_off_and_unwritable_caches_only_cost_speed(monkeypatch, tmp_path: Path) 
     argv = ["participant=human", "user=p1"]
     expected = full_path_message(argv)
     monkeypatch.setenv(CACHE_ENV, "off")
-    assert refused_config(argv, ROOT) is None  # off: the full path judges it, once
+    assert refused_config(argv, ROOT) == expected  # off: composed afresh (exorun.app.defaults_tree)
     blocked = tmp_path / "file"
     blocked.write_text("not a folder", encoding="utf-8")
     monkeypatch.setenv(CACHE_ENV, str(blocked / "cache"))  # cannot be created
@@ -177,8 +178,9 @@ def test_the_front_door_refuses_a_cross_key_value_without_hydra(tmp_path: Path) 
         subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, env=env)
         for _ in range(2)
     ]
-    assert "exit 2 ['hydra']" in runs[0].stdout  # the first composes the group choices with Hydra once
-    assert "exit 2 []" in runs[1].stdout  # the second reads them back: no Hydra at all
+    # The first composes the group choices (exorun.app.defaults_tree), the second reads them back:
+    # neither imports Hydra.
+    assert all("exit 2 []" in run.stdout for run in runs), [run.stdout for run in runs]
     for run in runs:
         assert "`hardware.safety.watchdog_s` = 0.005 is out of range" in run.stderr
         assert "Traceback" not in run.stderr

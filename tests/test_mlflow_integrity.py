@@ -64,7 +64,6 @@ def _runs(client: MlflowClient) -> list[Any]:
     return client.search_runs([exp.experiment_id])
 
 
-
 def _artifacts(client: MlflowClient, run_id: str, path: str | None = None) -> dict[str, int]:
     sizes: dict[str, int] = {}
     for info in client.list_artifacts(run_id, path):

@@ -54,7 +54,6 @@ def _lock_is_held(path: Path) -> bool:
         return False
 
 
-
 def test_the_spool_sits_beside_a_sqlite_store_else_in_the_launch_dir(tmp_path):
     assert spool_dir(f"sqlite:///{tmp_path}/ml.db", tmp_path / "launch") == tmp_path / "ml.db.sync"
     assert spool_dir("http://127.0.0.1:5000", tmp_path) == tmp_path / "outputs" / "mlflow.sync"

@@ -49,4 +49,3 @@ def test_the_default_is_one_and_bad_values_are_refused() -> None:
     for bad in ("threads=0", "threads=1.5", "threads=many"):
         with pytest.raises(ConfigError, match="threads"):
             validate(compose_config([bad]))
-

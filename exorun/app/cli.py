@@ -25,13 +25,11 @@ from rich.console import Console
 from exorun.app import launcher, sweep_check
 from exorun.app.config import SOURCE_CONF, Objective, check_objective, conf_is_packaged, validate
 from exorun.app.outputs import NO_VALUE, check_writable
-from exorun.app.protocol_study import shipped_protocol, with_package_line
 from exorun.app.sweep import TrialFailed, is_optimiser, objective_value, record_failed_job, trial_failed_message
 from exorun.app.ui import SessionProgress
 from exorun.errors import ConfigError, CorruptFileError, ExorunError
 from exorun.records.jsonl import read_json, read_jsonl
 from exorun.records.lock import LOCK_NAME, DirLock, LockHeld, is_locked
-from exorun.records.validate import check_progress, check_record
 from exorun.reports.table import lap_table
 
 # What Hydra (and our lock) put into a new run directory before exorun writes anything.
@@ -138,6 +136,8 @@ def _finish_tracking(cfg: DictConfig, run_dir: Path) -> str | None:
 
 def _finished_summary(run_dir: Path) -> dict:
     """A finished run's summary; its records are still checked, so damage is reported, not hidden."""
+    from exorun.records.validate import check_progress, check_record
+
     read_jsonl(run_dir / "interactions.jsonl", check=check_record)
     read_jsonl(run_dir / "progress.jsonl", check=check_progress)
     path = run_dir / "summary.json"
@@ -220,6 +220,8 @@ def _protocol_text(path: Path, value: str) -> str:
             f"`protocol={value}`: {path} declares no `study:` mapping at its top level, so it is not a protocol "
             "(docs/protocols.md shows one)."
         )
+    from exorun.app.protocol_study import with_package_line
+
     return with_package_line(text)
 
 
@@ -234,6 +236,8 @@ def protocol_file() -> Path | None:
     choice = HydraConfig.get().runtime.choices.get("protocol")
     if not choice:
         return None
+    from exorun.app.protocol_study import shipped_protocol
+
     return shipped_protocol(choice)
 
 

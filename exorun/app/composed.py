@@ -13,8 +13,9 @@ versions:
 
 - a hit: the cached config, the command line's values set on it exactly as Hydra's override
   would set them, then the very validation the full path runs, in a fraction of a second;
-- a miss: Hydra composes the group choices once (in this process, whose imports the full path
-  then reuses) and the result is stored for next time.
+- a miss: the group choices are composed once, as Hydra composes them but without importing it
+  (exorun.app.defaults_tree; Hydra itself where that cannot reproduce the tree exactly), and the
+  result is stored for next time.
 
 Like the precheck this only ever refuses earlier, with the message the full path gives; it never
 accepts. Whatever it cannot reproduce exactly (a flag, `+key`/`~key`, a `hydra.*` key, a value
@@ -24,8 +25,8 @@ again. Entries are small (a few kB); past MAX_ENTRIES the oldest are removed. A 
 be written (a read-only home, a full disk) or a corrupt entry read back only costs the speed-up.
 
 `EXORUN_COMPOSE_CACHE` names the cache folder (default `~/.cache/exorun/compose`); `off` turns it
-off, and with it this check (composing here without keeping the result would only repeat the full
-path's composition).
+off: each check then composes afresh, and a tree only Hydra can compose is left to the full path
+(composing it here with Hydra would only repeat the full path's composition).
 """
 
 from __future__ import annotations
@@ -40,6 +41,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from exorun.app import defaults_tree
 from exorun.app.groups import groups
 from exorun.app.outputs import NO_VALUE, check_writable
 from exorun.app.precheck import UNKNOWN, plain_value
@@ -141,9 +143,7 @@ def base_config(choices: list[str], root: Path) -> Any:
     from omegaconf import DictConfig, OmegaConf
 
     path = _entry(choices, root)
-    if path is None:
-        return None  # no cache: composing here would only repeat the full path's composition
-    if path.is_file():
+    if path is not None and path.is_file():
         try:
             cfg = OmegaConf.create(json.loads(path.read_text(encoding="utf-8")))
         except Exception:  # a corrupt entry read back: compose it again
@@ -151,17 +151,22 @@ def base_config(choices: list[str], root: Path) -> Any:
         if isinstance(cfg, DictConfig):
             OmegaConf.set_struct(cfg, True)  # as Hydra returns it: an unknown key is refused
             return cfg
-    from exorun.app.config import compose_config
+    cfg = defaults_tree.compose(root, choices)
+    if cfg is None:  # outside the grammar exorun.app.defaults_tree reproduces: Hydra composes it
+        if path is None:
+            return None  # no cache: Hydra composing here would only repeat the full path's composition
+        from exorun.app.config import compose_config
 
-    try:
-        cfg = compose_config(choices)
-    except ConfigError:
-        return None
-    # JSON, not YAML: parsed in a tenth of the time. Unresolved: `${.rate_hz}` follows an override.
-    container = OmegaConf.to_container(cfg, resolve=False)
-    text = json.dumps(container)
-    if json.loads(text) == container:  # JSON keeps it exactly (it would turn an int key into a string)
-        _store(path, text)
+        try:
+            cfg = compose_config(choices)
+        except ConfigError:
+            return None
+    if path is not None:
+        # JSON, not YAML: parsed in a tenth of the time. Unresolved: `${.rate_hz}` follows an override.
+        container = OmegaConf.to_container(cfg, resolve=False)
+        text = json.dumps(container)
+        if json.loads(text) == container:  # JSON keeps it exactly (it would turn an int key into a string)
+            _store(path, text)
     return cfg
 
 

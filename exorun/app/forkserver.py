@@ -54,4 +54,3 @@ def early_preload(argv: list[str], root: Path) -> list[str] | None:
         if key == "tracking":
             tracking = value if "," not in value else "mlflow"  # a sweep over it: the heavier imports
     return preload_modules(tracking)
-
