@@ -45,3 +45,28 @@ def test_the_warm_up_module_imports_and_warms_in_a_fresh_process() -> None:
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     assert "cached 1" in out.stdout
+
+
+def test_only_the_server_itself_skips_its_exit_teardown() -> None:
+    # Anywhere else (a test, a tool importing the module) an exit keeps its status and handlers.
+    code = "import atexit, sys\nimport exorun.app.warm\natexit.register(print, 'handler ran')\nsys.exit(3)\n"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 3, out.stderr
+    assert "handler ran" in out.stdout
+
+
+def test_a_server_that_imported_the_warm_up_still_reports_its_workers_exit_codes() -> None:
+    code = (
+        "import multiprocessing as mp, sys\n"
+        "ctx = mp.get_context('forkserver')\n"
+        "ctx.set_forkserver_preload(['exorun.app.warm'])\n"
+        "p = ctx.Process(target=sys.exit, args=(7,))\n"
+        "p.start(); p.join()\n"
+        "print('worker exit', p.exitcode)\n"
+        "from multiprocessing import forkserver\n"
+        "forkserver._forkserver._stop()\n"
+        "print('server stopped')\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert "worker exit 7" in out.stdout and "server stopped" in out.stdout

@@ -6,9 +6,17 @@ override parser and OmegaConf's interpolation grammar, builds its lexers' DFAs o
 process (≈ 0.1 s); the image library a frame is saved with and the simulated participant's phrase
 lexicon are loaded on first use. A forked worker inherits all of it. Nothing here changes what a
 job computes: the same parsers and the same lexicon, only already warm.
+
+The server's own exit skips the interpreter's teardown of everything it imported (a tenth of a
+second at the end of every sweep, which waits for it): it holds nothing to flush or release, and
+its workers never run its exit handlers (a forked child leaves with os._exit).
 """
 
 from __future__ import annotations
+
+import atexit
+import os
+import sys
 
 import PIL.Image
 import PIL.PngImagePlugin  # a session saves its egocentric frames as PNG
@@ -41,3 +49,7 @@ def warm() -> None:
 
 
 warm()
+if any("multiprocessing.forkserver import main" in arg for arg in sys.orig_argv):  # the server itself
+    # Registered after multiprocessing's own exit handler, so run before it: the server has no
+    # child of its own to join (it reaps its workers as they end) and nothing buffered.
+    atexit.register(os._exit, 0)
