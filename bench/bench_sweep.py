@@ -14,8 +14,11 @@ the load printed with every figure, and every job's summary compared across the 
 speed-up counts only if the results are identical. Beside every round it also measures how much
 of the two cores is free, twice: two counting loops against one (2.00 on an idle machine), and two
 of the sweep's own sessions side by side against one alone, which also counts what the two cores
-share (caches, a host's other tenants): that, not the launcher, caps what two workers can gain. Headline
-rows (bench/table.py): the pool with two workers against today, and two workers against one.
+share (caches, a host's other tenants): that, not the launcher, caps what two workers can gain. Each
+run's "jobs running" time (the first job's start to the last job's end, from the jobs' own files)
+parts the launcher's work from the sweep's fixed start-up and exit, which no launcher changes. Headline
+rows (bench/table.py): the pool with two workers against today, two workers against one, and two
+workers against one while the jobs run.
 
     python3 bench/bench_sweep.py                  # 36 sessions, 2 repetitions, all but joblib
     python3 bench/bench_sweep.py --sessions 24 --repeats 3
@@ -61,8 +64,16 @@ def job_results(sweep: Path) -> dict[str, dict]:
     return out
 
 
+def jobs_span(sweep: Path) -> float:
+    """Seconds from the first job's start (its `.hydra/config.yaml`, written as it begins) to the
+    last job's end (its summary.json): the sweep less its fixed start-up and exit."""
+    starts = [p.stat().st_mtime for p in sweep.glob("*/.hydra/config.yaml")]
+    ends = [p.stat().st_mtime for p in sweep.glob("*/summary.json")]
+    return max(ends) - min(starts)
+
+
 def case(
-    full: str, launcher: list[str], seeds: int, tmp: Path, results: list[dict[str, dict]]
+    full: str, launcher: list[str], seeds: int, tmp: Path, results: list[dict[str, dict]], spans: list[float]
 ) -> Callable[[], measure.Sample]:
     env = {"EXORUN_SWEEP_FULL_CHECK": full, "PYTHONWARNINGS": "ignore", **{v: "1" for v in measure.THREAD_VARS}}
 
@@ -75,6 +86,7 @@ def case(
         if len(got) != 3 * seeds:
             raise SystemExit(f"the sweep ran {len(got)} of {3 * seeds} jobs; run it to see why: {' '.join(cmd)}")
         results.append(got)
+        spans.append(jobs_span(sweep))
         shutil.rmtree(sweep)
         return sample
 
@@ -141,6 +153,7 @@ def main() -> None:
     jobs = 3 * seeds
     names = list(dict.fromkeys(["today", *args.variants]))  # today is every row's baseline
     results: dict[str, list[dict[str, dict]]] = {name: [] for name in names}
+    spans: dict[str, list[float]] = {name: [] for name in names}
     print(f"sweep of {jobs} simulated sessions (user=p1,p2,p3 × {seeds} seeds, {' '.join(FIXED)}), whole processes")
     print(measure.machine_line(threads=1), f"(every process: {'/'.join(measure.THREAD_VARS)}=1)")
     room: list[float] = []
@@ -152,7 +165,7 @@ def main() -> None:
         return measure.Sample(0.0, 0.0)
 
     with tempfile.TemporaryDirectory(prefix="exorun-bench-sweep-") as tmp:
-        cases = {name: case(*VARIANTS[name], seeds, Path(tmp), results[name]) for name in names}
+        cases = {name: case(*VARIANTS[name], seeds, Path(tmp), results[name], spans[name]) for name in names}
         got = measure.interleaved({**cases, "headroom": lambda: probe(Path(tmp))}, args.repeats)
     got.pop("headroom")
     print(f"{args.repeats} interleaved repetitions; median (min–max)")
@@ -163,12 +176,19 @@ def main() -> None:
         f"{measure.spread(room_sessions, fmt='.2f')}"
     )
     base = measure.median([s.wall_s for s in got["today"]])
-    print(f"{'variant':20} {'wall s':>22} {'CPU s':>22} {'sessions/min':>13} {'vs today':>9}")
+    print(f"{'variant':20} {'wall s':>22} {'CPU s':>22} {'jobs running s':>22} {'sessions/min':>13} {'vs today':>9}")
     for name, samples in got.items():
         wall = measure.median([s.wall_s for s in samples])
         walls = measure.spread([s.wall_s for s in samples], fmt=".2f")
         cpus = measure.spread([s.cpu_s for s in samples], fmt=".2f")
-        print(f"{name:20} {walls:>22} {cpus:>22} {60 * jobs / wall:13.1f} {base / wall:8.2f}×")
+        running = measure.spread(spans[name], fmt=".2f")
+        print(f"{name:20} {walls:>22} {cpus:>22} {running:>22} {60 * jobs / wall:13.1f} {base / wall:8.2f}×")
+    print("jobs running: the first job's start to the last one's end; the rest of the wall time is the sweep's")
+    print("fixed start-up (interpreter, imports, Hydra composing the sweep) and exit, the same for any launcher")
+    if {"exorun, pool ×1", "exorun, pool ×2"} <= set(got):
+        one, two = (measure.median(spans[v]) for v in ("exorun, pool ×1", "exorun, pool ×2"))
+        fixed = measure.median([s.wall_s for s in got["exorun, pool ×2"]]) - two
+        print(f"two workers against one while the jobs run: {one / two:.2f}× (fixed part, two workers: {fixed:.2f} s)")
     reference = results["today"][0]
     same = all(r == reference for runs in results.values() for r in runs)
     print(f"every job's summary identical across the variants and repetitions: {same}")
@@ -195,6 +215,17 @@ def main() -> None:
                 higher_is_better=True,
                 note=note,
             )
+    if {"exorun, pool ×1", "exorun, pool ×2"} <= set(got):
+        measure.record(
+            BENCH,
+            f"exorun -m, {jobs} sessions: pool ×2 vs ×1, while jobs run",
+            baseline="pool, 1 worker",
+            baseline_value=60 * jobs / measure.median(spans["exorun, pool ×1"]),
+            value=60 * jobs / measure.median(spans["exorun, pool ×2"]),
+            unit="sessions/min",
+            higher_is_better=True,
+            note=note + "; first job's start to last job's end (no start-up or exit)",
+        )
     print(measure.machine_line(threads=1))
 
 

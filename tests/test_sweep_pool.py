@@ -87,6 +87,22 @@ def test_a_sweep_and_a_bad_job_compose_as_hydra_composes_them(loader):
         assert str(cached_error.value) == str(plain_error.value)
 
 
+@pytest.mark.parametrize("overrides", [["user=p2", "framework=f1", "seed=5"], ["user=???"], ["model=???", "seed=1"]])
+def test_a_run_after_reading_the_mode_composes_as_hydra_composes_it(loader, overrides):
+    # Every invocation composes twice: MULTIRUN mode to read `hydra.mode` (a group left `???` is
+    # skipped), then to run. The run reuses the first list only where nothing was skipped.
+    _compose(loader, overrides, RunMode.MULTIRUN)
+    if any(o.endswith("=???") for o in overrides):
+        with pytest.raises(ConfigCompositionException, match="You must specify"):
+            _compose(loader, overrides)
+        return
+    before = len(sweep_check._defaults_lists)
+    cached = _compose(loader, overrides)
+    assert len(sweep_check._defaults_lists) == before  # the list the mode was read with
+    with sweep_check.uncached():
+        assert OmegaConf.to_yaml(cached) == OmegaConf.to_yaml(_compose(loader, overrides))
+
+
 def test_the_pool_launcher_is_hydras_to_build(loader):
     cfg = _compose(loader, ["hydra/launcher=pool", "hydra.launcher.n_jobs=3"])
     assert cfg.hydra.launcher._target_ == TARGET == "hydra_plugins.exorun.PoolLauncher"

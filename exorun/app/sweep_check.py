@@ -128,7 +128,9 @@ def _compose_each_choice_once() -> None:
     `hydra/launcher=pool`), never on a value override, so a sweep of 36 jobs over 3 users needs
     them 3 times, not 36. Keep both per set of group overrides; each composition gets a deep copy
     of the merged config and Hydra applies the job's own value overrides to it as always, so the
-    config is the one Hydra would compose (tests/test_sweep_pool.py compares them)."""
+    config is the one Hydra would compose (tests/test_sweep_pool.py compares them). Hydra also
+    composes every invocation twice, a single session's too (once to read `hydra.mode`, once to
+    run): the second reuses the first's list where no group was left `???`."""
     from hydra._internal import config_loader_impl
     from hydra._internal.config_loader_impl import ConfigLoaderImpl
 
@@ -148,6 +150,12 @@ def _compose_each_choice_once() -> None:
         shaping = [o for o in overrides_list if all(o is not v for v in values)]
         sources = tuple((src.scheme(), str(src.path)) for src in repo.get_sources())
         key = (sources, config_name, tuple(o.input_line for o in shaping), prepend_hydra, skip_missing)
+        # Hydra composes every invocation twice: once to read `hydra.mode` (skipping a group left
+        # `???`), once to run (refusing one). Where nothing was skipped the two lists are one.
+        lenient = (*key[:-1], True)
+        reusable = not skip_missing and key not in _defaults_lists and lenient in _defaults_lists
+        if reusable and not _skipped_any(_defaults_lists[lenient].defaults_tree):
+            key = lenient
         if key not in _defaults_lists:
             _defaults_lists[key] = real_defaults(repo, config_name, shaping, prepend_hydra, skip_missing)
             if len(_defaults_lists) > CACHED_CHOICES:
@@ -167,3 +175,18 @@ def _compose_each_choice_once() -> None:
 
     config_loader_impl.create_defaults_list = defaults_once  # type: ignore[assignment]
     ConfigLoaderImpl._compose_config_from_defaults_list = compose_once  # type: ignore[method-assign]
+
+
+def _skipped_any(tree: Any) -> bool:
+    """Whether a defaults tree composed with skip_missing holds a default left `???` (skipped)."""
+    nodes = [tree]
+    while nodes:
+        node = nodes.pop()
+        item = getattr(node, "node", node)
+        try:
+            if not item.is_virtual() and item.get_config_path().endswith("???"):
+                return True
+        except Exception:  # an element that has no path: reuse nothing rather than guess
+            return True
+        nodes.extend(getattr(node, "children", None) or [])
+    return False
