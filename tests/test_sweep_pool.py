@@ -10,6 +10,7 @@ import os
 import signal
 import subprocess
 import time
+from collections import deque
 from pathlib import Path
 
 import pytest
@@ -23,7 +24,7 @@ from omegaconf import OmegaConf
 
 from exorun.app import sweep_check
 from exorun.app.cli import FRESH_ENTRIES, config_path
-from exorun.app.launcher import TARGET, PoolLauncher, cores, workers_for
+from exorun.app.launcher import TARGET, Pool, PoolLauncher, Worker, cores, workers_for
 from exorun.app.protocol_study import shipped_protocol
 from exorun.errors import ConfigError
 from tests.conftest import exorun_cmd
@@ -112,6 +113,30 @@ def test_the_pool_launcher_is_hydras_to_build(loader):
     for bad in (0, -1, "2", True, 1.5):
         with pytest.raises(ConfigError, match=r"hydra.launcher.n_jobs"):
             workers_for(bad)
+
+
+def _dispatch(n_workers: int, jobs: list[tuple[int, list[str]]]) -> list[list[int]]:
+    """The jobs each worker takes when the workers finish in turn (no process started)."""
+    pool = Pool.__new__(Pool)
+    pool.groups, pool.pending = None, deque(jobs)
+    pool.workers = [Worker(process=None, conn=None) for _ in range(n_workers)]  # type: ignore[arg-type]
+    taken: list[list[int]] = [[] for _ in range(n_workers)]
+    turn = 0
+    while pool.pending:
+        i = turn % n_workers
+        taken[i].append(pool._next_for(pool.workers[i], n_workers)[0])
+        turn += 1
+    return taken
+
+
+def test_two_workers_take_the_jobs_whose_group_choices_they_have_composed():
+    jobs = [(i, [f"user=p{1 + i // 4}", f"seed={i % 4}", "tracking=none"]) for i in range(12)]
+    taken = _dispatch(2, jobs)
+    assert sorted(i for mine in taken for i in mine) == list(range(12))  # every job once
+    users = [{jobs[i][1][0] for i in mine} for mine in taken]
+    assert sum(len(u) for u in users) <= 4  # 3 users: each composed by one worker, the last by both at most
+    assert taken[0][:4] == [0, 1, 2, 3] and taken[1][0] == 4  # the second begins another user
+    assert _dispatch(1, jobs) == [list(range(12))]  # one worker: the sweep's own order
 
 
 def test_the_up_front_check_names_a_bad_choice_and_lets_another_config_folder_decide(monkeypatch):

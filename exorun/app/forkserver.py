@@ -19,7 +19,23 @@ SESSION = [
     "exorun.app.cli",
     "exorun.app.factory",  # the session stack, which the CLI imports only when it runs a session
     "exorun.session.session",
-    "exorun.app.warm",  # the parsers, image library and phrase lexicon a worker's first job warms up
+    # What a worker's first job imported itself (measured: 34 modules, ≈ 0.1 s): a session's
+    # random generators, Hydra's job logging, the device and fault paths, and the components of
+    # the default choices (a sweep over others imports those in its first job, as before).
+    "numpy.random",
+    "secrets",
+    "hydra._internal.logging_config",
+    "exorun.app.devices",
+    "exorun.app.enroll",
+    "exorun.session.faults",
+    "exorun.sim.device",
+    "exorun.frameworks.f3",
+    "exorun.bandit.linucb",
+    "exorun.interpret.rules",
+    "exorun.sim.camera",
+    "exorun.sim.render",
+    "exorun.sim.voice",
+    "exorun.app.warm",  # the parsers, image library, console and phrase lexicon a first job warms up
 ]
 # What a job logging to MLflow adds: over a second per process otherwise.
 MLFLOW = ["mlflow", "mlflow.store.tracking.sqlalchemy_store"]

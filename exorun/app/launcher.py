@@ -194,6 +194,7 @@ class Worker:
     conn: multiprocessing.connection.Connection
     job: tuple[int, list[str]] | None = None  # the job it runs, if any
     run_dir: str | None = None  # that job's run directory, once the worker has composed it
+    composed: set[tuple[str, ...]] = field(default_factory=set)  # the group choices it has composed
 
 
 class Pool:
@@ -209,6 +210,7 @@ class Pool:
         start_forkserver(preload)
         self.workers: list[Worker] = []
         self.pending: deque[tuple[int, list[str]]] = deque()  # the jobs of the batch no worker has taken
+        self.groups: set[str] | None = None  # conf/'s config groups, read at the first choice
         self.finished = 0
         atexit.register(self.close)
 
@@ -237,7 +239,7 @@ class Pool:
                 self._start(threads)
             for worker in self.workers:
                 if worker.job is None and pending:
-                    worker.job = pending.popleft()
+                    worker.job = self._next_for(worker, n_workers)
                     log.info(f"\t#{worker.job[0]} : {' '.join(filter_overrides(worker.job[1]))}")
                     with contextlib.suppress(OSError):  # a worker that died already: _collect judges it
                         worker.conn.send(worker.job)
@@ -247,6 +249,37 @@ class Pool:
             multiprocessing.connection.wait([w.conn for w in busy] + [w.process.sentinel for w in busy])
             for worker in busy:
                 self._collect(worker, results)
+
+    def _next_for(self, worker: Worker, n_workers: int) -> tuple[int, list[str]]:
+        """The pending job this worker takes. One worker: the next in order. Several: composing a
+        set of group choices for the first time costs a worker about as much as a short session,
+        and every later job with the same choices is composed from its cache (exorun.app.sweep_check),
+        so a worker takes the next job whose choices it has composed, else one whose choices no
+        other worker has, else the next. No worker waits while a job is pending, and each job's
+        result is the same whichever worker runs it; only the order the jobs start in changes."""
+        pending = self.pending
+        if n_workers > 1 and len(pending) > 1:
+            others = set().union(*(w.composed for w in self.workers if w is not worker))
+            keys = [self._choices(overrides) for _, overrides in pending]
+            pick = next((i for i, k in enumerate(keys) if k in worker.composed), None)
+            if pick is None:
+                pick = next((i for i, k in enumerate(keys) if k not in others), 0)
+            pending.rotate(-pick)
+            job = pending.popleft()
+            pending.rotate(pick)
+        else:
+            job = pending.popleft()
+        worker.composed.add(self._choices(job[1]))
+        return job
+
+    def _choices(self, overrides: list[str]) -> tuple[str, ...]:
+        """A job's config-group choices (`user=p2`, `hydra/launcher=pool`): what its composition is
+        cached by, less Hydra's rule for a dict value (a value override), which only costs a miss."""
+        if self.groups is None:
+            from exorun.app.groups import conf_dir, groups
+
+            self.groups = set(groups(conf_dir()))
+        return tuple(sorted(o for o in overrides if o.partition("=")[0].lstrip("+~") in self.groups))
 
     def _collect(self, worker: Worker, results: dict[int, JobReturn]) -> None:
         """The messages a worker sent; a job whose worker ended without its result failed."""

@@ -3,9 +3,10 @@ job would otherwise do for itself, done once, before the workers are forked.
 
 Measured on a worker's first job against its later ones (2-core machine): ANTLR, under Hydra's
 override parser and OmegaConf's interpolation grammar, builds its lexers' DFAs on first use in a
-process (≈ 0.1 s); the image library a frame is saved with and the simulated participant's phrase
-lexicon are loaded on first use. A forked worker inherits all of it. Nothing here changes what a
-job computes: the same parsers and the same lexicon, only already warm.
+process (≈ 0.1 s); the image library a frame is saved with, the simulated participant's phrase
+lexicon and the console's markup and character-width tables are loaded on first use. A forked
+worker inherits all of it. Nothing here changes what a job computes: the same parsers, lexicon
+and tables, only already warm.
 
 The server's own exit skips the interpreter's teardown of everything it imported (a tenth of a
 second at the end of every sweep, which waits for it): it holds nothing to flush or release, and
@@ -15,6 +16,7 @@ its workers never run its exit handlers (a forked child leaves with os._exit).
 from __future__ import annotations
 
 import atexit
+import io
 import os
 import sys
 
@@ -22,6 +24,7 @@ import PIL.Image
 import PIL.PngImagePlugin  # a session saves its egocentric frames as PNG
 from hydra.core.override_parser.overrides_parser import OverridesParser
 from omegaconf import OmegaConf
+from rich.console import Console
 
 from exorun.sim.speech import packaged_lexicon
 
@@ -46,6 +49,8 @@ def warm() -> None:
     OmegaConf.to_container(cfg, resolve=True)
     packaged_lexicon()
     PIL.Image.init()
+    # The console's markup, emoji and character-width tables, loaded on a first styled line.
+    Console(file=io.StringIO(), width=80).print("[bold]warm[/] → :ok:")
 
 
 warm()
