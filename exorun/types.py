@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import zlib
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
-import numpy as np
-from numpy.typing import NDArray
+if TYPE_CHECKING:  # numpy only for the annotations here: the config checks that import this need no numpy
+    import numpy as np
+    from numpy.typing import NDArray
 
 
 @dataclass(frozen=True)
@@ -43,5 +45,7 @@ class Frame:
 def keyed_rng(seed: int, *keys: object) -> np.random.Generator:
     """A generator that depends only on `seed` and `keys`, so a resumed run draws the same
     numbers at the same protocol position as an uninterrupted one."""
+    import numpy as np
+
     words = [int(seed) & 0xFFFFFFFF] + [zlib.crc32(str(k).encode()) for k in keys]
     return np.random.default_rng(np.random.SeedSequence(words))

@@ -136,3 +136,14 @@ def test_the_front_door_answers_without_importing_hydra() -> None:
 
 def test_a_sweep_is_refused_early_too() -> None:
     assert "out of range" in (refused_value(["-m", "bandit.alpha=-1", "seed=0,1"], ROOT) or "")
+
+
+def test_the_ranges_table_and_the_front_door_import_no_numpy_or_multiprocessing() -> None:
+    # Both are on the path of every rejected command line; numpy alone is a fifth of its time.
+    code = (
+        "import sys\nimport exorun.app.entry, exorun.app.ranges\n"
+        "print(sorted({'numpy', 'multiprocessing'} & set(sys.modules)))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "[]"

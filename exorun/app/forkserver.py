@@ -10,7 +10,6 @@ overlap instead of the sweep waiting for the server at its first launch. Nothing
 
 from __future__ import annotations
 
-import multiprocessing
 from pathlib import Path
 
 # What every session imports: the CLI (Hydra, the session stack, the simulated participant); and
@@ -49,6 +48,7 @@ def preload_modules(tracking_kind: object) -> list[str]:
 def start(preload: list[str]) -> None:
     """Start the fork server with these imports, unless it runs already (then it keeps its own:
     a worker imports anything else it needs itself, which only costs time)."""
+    import multiprocessing
     from multiprocessing import forkserver
 
     multiprocessing.get_context("forkserver").set_forkserver_preload(preload)
