@@ -107,7 +107,7 @@ def main() -> None:
                 baseline_value=base,
                 value=median([s.wall_s for s in samples[(name, "front door, cold")]]),
                 unit="s",
-                note="once per new set of group choices (then warm): composes them with Hydra, then refuses",
+                note="once per new set of group choices (then warm): composed without Hydra, then refused",
             )
     print("vs base: the last row's median wall time ÷ this row's (the Hydra path; cache off; exorun.app.cli's import)")
 
