@@ -102,6 +102,8 @@ def _tree(tmp_path: Path) -> Path:
         ("hardware/exo.yaml", "defaults:\n  - _self_\n  - imu: ${oc.env:IMU}\n"),
         ("participant/human.yaml", "defaults:\n  - override /user@somewhere: human\n  - _self_\n"),
         ("config.yaml", "- a list\n"),
+        ("model/rules.yaml", "kind: [rules\n"),  # not YAML
+        ("model/rules.yaml", "kind: rules\nkind: again\n"),  # a key twice (OmegaConf's loader refuses it)
     ],
 )
 def test_what_it_does_not_reproduce_is_left_to_hydra(tmp_path: Path, file: str, text: str) -> None:

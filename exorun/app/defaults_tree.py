@@ -49,12 +49,16 @@ class Entry:
 def compose(root: Path, choices: list[str]) -> Any:
     """The job config Hydra composes from conf/ (`root`) and these `group=option` choices (the
     `hydra` node left out, struct mode on), or None where Hydra must decide."""
+    try:
+        return _compose(root, choices)
+    except Exception:  # outside the grammar, or a file YAML or OmegaConf refuses: Hydra words it
+        return None
+
+
+def _compose(root: Path, choices: list[str]) -> Any:
     from omegaconf import OmegaConf, open_dict
 
-    try:
-        order = _merge_order(root, _choices(root, choices))
-    except Unsupported:
-        return None
+    order = _merge_order(root, _choices(root, choices))
     cfg = OmegaConf.create()
     for path, package in order:
         data, _ = _read(root, path)
@@ -64,10 +68,7 @@ def compose(root: Path, choices: list[str]) -> Any:
             placed = OmegaConf.create()
             OmegaConf.update(placed, package, loaded, merge=False)
             loaded = placed
-        try:
-            cfg.merge_with(loaded)
-        except Exception:  # Hydra words a merge error its own way
-            return None
+        cfg.merge_with(loaded)
     with open_dict(cfg):
         cfg.pop(HYDRA, None)
     OmegaConf.set_struct(cfg, True)
