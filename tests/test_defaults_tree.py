@@ -104,13 +104,20 @@ def _tree(tmp_path: Path) -> Path:
         ("config.yaml", "- a list\n"),
         ("model/rules.yaml", "kind: [rules\n"),  # not YAML
         ("model/rules.yaml", "kind: rules\nkind: again\n"),  # a key twice (OmegaConf's loader refuses it)
+        # Hydra places an absolute group named without a package under the naming config's package
+        # (`user@participant.user`), and refuses this override.
+        ("participant/human.yaml", "defaults:\n  - override /user: human\n  - _self_\nkind: human\n"),
+        ("framework/f2_loop.yaml", "defaults:\n  - _self_\n  - f2\n  - _self_\n"),  # _self_ twice
+        ("hardware/mock.yaml", "defaults:\n  - override imu: null\n  - exo\n  - _self_\n"),  # override first
+        ("hardware/exo.yaml", "defaults:\n  - _self_\n  - imu: lab\n  - imu: lab\n"),  # a group twice
     ],
 )
 def test_what_it_does_not_reproduce_is_left_to_hydra(tmp_path: Path, file: str, text: str) -> None:
     root = _tree(tmp_path)
     (root / file).write_text(text, encoding="utf-8")
-    choices = {"model": ["model=rules"], "framework": ["framework=f2_loop"], "participant": ["participant=human"]}
-    assert defaults_tree.compose(root, choices.get(file.split("/")[0], ["hardware=exo"])) is None
+    choices = {"model": "model=rules", "framework": "framework=f2_loop", "participant": "participant=human"}
+    choice = choices.get(file.split("/")[0], f"hardware={Path(file).stem if 'mock' in file else 'exo'}")
+    assert defaults_tree.compose(root, [choice]) is None
 
 
 def test_an_override_no_default_uses_is_left_to_hydra(tmp_path: Path) -> None:

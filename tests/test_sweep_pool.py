@@ -118,7 +118,7 @@ def test_the_pool_launcher_is_hydras_to_build(loader):
 def _dispatch(n_workers: int, jobs: list[tuple[int, list[str]]]) -> list[list[int]]:
     """The jobs each worker takes when the workers finish in turn (no process started)."""
     pool = Pool.__new__(Pool)
-    pool.groups, pool.pending = None, deque(jobs)
+    pool.groups, pool.pending, pool.choices = None, deque(jobs), {}
     pool.workers = [Worker(process=None, conn=None) for _ in range(n_workers)]  # type: ignore[arg-type]
     taken: list[list[int]] = [[] for _ in range(n_workers)]
     turn = 0

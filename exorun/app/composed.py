@@ -8,8 +8,8 @@ torque limit must fit `motor.t_range_nm`, `participant=human` needs a human `use
 whole config, and composing it with Hydra costs a second or more on a small board. Hydra's
 composition depends only on the conf tree and the group choices (`hardware=mock`), not on the
 values set after it (`hardware.safety.watchdog_s=0.005`), so the composed config is kept per set
-of group choices, in a cache keyed by every byte of the conf tree and Hydra's and OmegaConf's
-versions:
+of group choices, in a cache keyed by every byte of the conf tree, Hydra's and OmegaConf's
+versions and the source of exorun's own composer:
 
 - a hit: the cached config, the command line's values set on it exactly as Hydra's override
   would set them, then the very validation the full path runs, in a fraction of a second;
@@ -179,10 +179,12 @@ def cache_dir() -> Path | None:
 
 
 def conf_digest(root: Path) -> str:
-    """Every file of the conf tree (name and bytes) and Hydra's and OmegaConf's versions: what
-    composition depends on."""
+    """Every file of the conf tree (name and bytes), Hydra's and OmegaConf's versions and
+    exorun.app.defaults_tree's source: what composition depends on."""
     versions = f"hydra-core {package_version('hydra')} omegaconf {package_version('omegaconf', 'version.py')}"
     h = hashlib.sha256(f"{versions}\n{root.resolve()}\n".encode())
+    # And the composer's own code: an entry it composed is not kept past a change to it.
+    h.update(hashlib.sha256(Path(defaults_tree.__file__).read_bytes()).digest())
     for path in sorted(p for p in root.rglob("*") if p.is_file() and "__pycache__" not in p.parts):
         h.update(path.relative_to(root).as_posix().encode() + b"\0")
         h.update(hashlib.sha256(path.read_bytes()).digest())

@@ -14,8 +14,9 @@ Hydra's composition (its "defaults tree") is reproduced for the part of its gram
   override registered for a group wins, and the command line's are registered before any.
 
 Anything else (a `@package` header, `optional`, an options list, an interpolated choice, a
-defaults list without `_self_`, a choice Hydra would refuse or not use) returns None: the caller
-then asks Hydra itself. Files are read with OmegaConf's own YAML loader, as Hydra reads them.
+defaults list without `_self_` or with two, an override before another entry, a group chosen
+twice, a choice Hydra would refuse or not use) returns None: the caller then asks Hydra itself.
+Files are read with OmegaConf's own YAML loader, as Hydra reads them.
 tests/test_defaults_tree.py compares the result with Hydra's for every option of every group.
 """
 
@@ -89,15 +90,25 @@ def _merge_order(root: Path, chosen: dict[str, str]) -> list[tuple[str, str]]:
     """(config path, package) of every config of the tree, in the order Hydra merges them."""
     overrides = dict(chosen)  # group → option; the command line's first: they win
     used: set[str] = set()
-    order = _expand(root, "config", "", "", overrides, used, set())
+    reached: set[str] = set()
+    order = _expand(root, "config", "", "", overrides, used, set(), reached)
     if set(overrides) - used:
         raise Unsupported("an override that no default uses")  # Hydra: "Could not override …"
     return order
 
 
 def _expand(
-    root: Path, path: str, group: str, package: str, overrides: dict[str, str], used: set[str], seen: set[str]
+    root: Path,
+    path: str,
+    group: str,
+    package: str,
+    overrides: dict[str, str],
+    used: set[str],
+    seen: set[str],
+    reached: set[str],
 ) -> list[tuple[str, str]]:
+    """The merge order below config `path`; `seen`: the configs above it, `reached`: the groups
+    the tree has chosen an option of so far."""
     if path in seen:
         raise Unsupported(f"{path} includes itself")
     entries = _defaults(root, path, group)
@@ -113,8 +124,11 @@ def _expand(
         if entry.kind == "self":
             parts.append([(path, package)])
         elif entry.kind == "config":
-            parts.append(_expand(root, entry.path, group, package, overrides, used, seen | {path}))
+            parts.append(_expand(root, entry.path, group, package, overrides, used, seen | {path}, reached))
         elif entry.kind == "group":
+            if entry.path in reached:
+                raise Unsupported(f"{entry.path} chosen twice")  # Hydra: "Multiple values for …"
+            reached.add(entry.path)
             option = entry.option
             if entry.path in overrides:
                 option = overrides[entry.path]
@@ -124,13 +138,21 @@ def _expand(
                 continue
             child_package = entry.path.replace("/", ".")
             child = f"{entry.path}/{option}"
-            parts.append(_expand(root, child, entry.path, child_package, overrides, used, seen | {path}))
+            parts.append(_expand(root, child, entry.path, child_package, overrides, used, seen | {path}, reached))
     return [item for part in reversed(parts) for item in part]
 
 
 def _defaults(root: Path, path: str, group: str) -> list[Entry]:
     """The defaults list of config `path` (in group `group`), Hydra's own entries left out."""
     _, raw = _read(root, path)
+    overridden = False
+    for item in raw:  # Hydra's rules for the list itself, Hydra's own entries included
+        override = isinstance(item, dict) and any(str(k).startswith("override ") for k in item)
+        if overridden and not override and item != SELF:
+            raise Unsupported(f"{path}: an override before another entry")  # "Overrides must be at the end"
+        overridden = overridden or override
+    if raw.count(SELF) > 1:
+        raise Unsupported(f"{path}: _self_ twice")
     entries = []
     for item in raw:
         entry = _entry(item, group)
@@ -173,6 +195,8 @@ def _group_path(name: str, group: str) -> str | None:
         package = found.group("package")
         if package is not None and package != target.replace("/", "."):
             raise Unsupported(name)  # placed elsewhere than its own package
+        if package is None and group and target.split("/")[0] != HYDRA:
+            raise Unsupported(name)  # Hydra places it under the naming config's package (`user@participant.user`)
     elif RELATIVE.fullmatch(name):
         target = f"{group}/{name}" if group else name
     else:

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import atexit
 import contextlib
+import itertools
 import logging
 import multiprocessing
 import multiprocessing.connection
@@ -52,6 +53,8 @@ TARGET = "hydra_plugins.exorun.PoolLauncher"
 THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMEXPR_NUM_THREADS")
 # Ctrl-C: how long the running jobs get to stop as an interrupted session does before they are ended.
 INTERRUPT_GRACE_S = 20.0
+# How far down the pending jobs a free worker looks for one whose group choices it has composed.
+LOOKAHEAD = 256
 # Logged under hydra_plugins, whose INFO lines Hydra's launch logging shows (conf/hydra/hydra_logging).
 log = logging.getLogger("hydra_plugins.exorun.pool")
 
@@ -211,6 +214,7 @@ class Pool:
         self.workers: list[Worker] = []
         self.pending: deque[tuple[int, list[str]]] = deque()  # the jobs of the batch no worker has taken
         self.groups: set[str] | None = None  # conf/'s config groups, read at the first choice
+        self.choices: dict[int, tuple[str, ...]] = {}  # each job's group choices, by its number
         self.finished = 0
         atexit.register(self.close)
 
@@ -260,26 +264,30 @@ class Pool:
         pending = self.pending
         if n_workers > 1 and len(pending) > 1:
             others = set().union(*(w.composed for w in self.workers if w is not worker))
-            keys = [self._choices(overrides) for _, overrides in pending]
-            pick = next((i for i, k in enumerate(keys) if k in worker.composed), None)
+            ahead = [self._choices(job) for job in itertools.islice(pending, LOOKAHEAD)]
+            pick = next((i for i, k in enumerate(ahead) if k in worker.composed), None)
             if pick is None:
-                pick = next((i for i, k in enumerate(keys) if k not in others), 0)
+                pick = next((i for i, k in enumerate(ahead) if k not in others), 0)
             pending.rotate(-pick)
             job = pending.popleft()
             pending.rotate(pick)
         else:
             job = pending.popleft()
-        worker.composed.add(self._choices(job[1]))
+        worker.composed.add(self._choices(job))
         return job
 
-    def _choices(self, overrides: list[str]) -> tuple[str, ...]:
+    def _choices(self, job: tuple[int, list[str]]) -> tuple[str, ...]:
         """A job's config-group choices (`user=p2`, `hydra/launcher=pool`): what its composition is
-        cached by, less Hydra's rule for a dict value (a value override), which only costs a miss."""
-        if self.groups is None:
-            from exorun.app.groups import conf_dir, groups
+        cached by, less Hydra's rule for a dict value (a value override), which only costs a miss.
+        Worked out once per job."""
+        idx, overrides = job
+        if idx not in self.choices:
+            if self.groups is None:
+                from exorun.app.groups import conf_dir, groups
 
-            self.groups = set(groups(conf_dir()))
-        return tuple(sorted(o for o in overrides if o.partition("=")[0].lstrip("+~") in self.groups))
+                self.groups = set(groups(conf_dir()))
+            self.choices[idx] = tuple(sorted(o for o in overrides if o.partition("=")[0].lstrip("+~") in self.groups))
+        return self.choices[idx]
 
     def _collect(self, worker: Worker, results: dict[int, JobReturn]) -> None:
         """The messages a worker sent; a job whose worker ended without its result failed."""
