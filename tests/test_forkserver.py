@@ -34,6 +34,11 @@ def test_the_launcher_asks_for_the_same_imports() -> None:
     assert preload_modules("mlflow") == SESSION + MLFLOW
 
 
+def _python(code: str) -> subprocess.CompletedProcess[str]:
+    """`code` in a fresh interpreter."""
+    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+
+
 def test_the_warm_up_module_imports_and_warms_in_a_fresh_process() -> None:
     code = (
         "import sys, time\n"
@@ -42,15 +47,14 @@ def test_the_warm_up_module_imports_and_warms_in_a_fresh_process() -> None:
         "from exorun.sim.speech import packaged_lexicon\n"
         "print('cached', packaged_lexicon.cache_info().currsize)\n"
     )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    out = _python(code)
     assert out.returncode == 0, out.stderr
     assert "cached 1" in out.stdout
 
 
 def test_only_the_server_itself_skips_its_exit_teardown() -> None:
     # Anywhere else (a test, a tool importing the module) an exit keeps its status and handlers.
-    code = "import atexit, sys\nimport exorun.app.warm\natexit.register(print, 'handler ran')\nsys.exit(3)\n"
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    out = _python("import atexit, sys\nimport exorun.app.warm\natexit.register(print, 'handler ran')\nsys.exit(3)\n")
     assert out.returncode == 3, out.stderr
     assert "handler ran" in out.stdout
 
@@ -67,6 +71,6 @@ def test_a_server_that_imported_the_warm_up_still_reports_its_workers_exit_codes
         "forkserver._forkserver._stop()\n"
         "print('server stopped')\n"
     )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    out = _python(code)
     assert out.returncode == 0, out.stderr
     assert "worker exit 7" in out.stdout and "server stopped" in out.stdout
