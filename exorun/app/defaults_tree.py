@@ -22,6 +22,7 @@ tests/test_defaults_tree.py compares the result with Hydra's for every option of
 
 from __future__ import annotations
 
+import functools
 import re
 from dataclasses import dataclass
 from pathlib import Path
@@ -43,7 +44,7 @@ class Entry:
     """One line of a defaults list, its group resolved against the config that holds it."""
 
     kind: str  # "self", "config" (`- name`), "group" (`group: option`), "override"
-    path: str  # "self": the holding config; "config": the config; "group"/"override": the group
+    path: str  # "config": the config; "group"/"override": the group; "self": unused ("")
     option: str | None = None
 
 
@@ -236,13 +237,9 @@ def _read(root: Path, path: str) -> tuple[dict[str, Any], list[Any]]:
     return data, raw
 
 
-_YAML_LOADER: list[Any] = []
-
-
+@functools.cache
 def _loader() -> Any:
     """OmegaConf's YAML loader class (the one OmegaConf.load, and so Hydra, reads a file with)."""
-    if not _YAML_LOADER:
-        from omegaconf._utils import get_yaml_loader
+    from omegaconf._utils import get_yaml_loader
 
-        _YAML_LOADER.append(get_yaml_loader())
-    return _YAML_LOADER[0]
+    return get_yaml_loader()

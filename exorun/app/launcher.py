@@ -268,9 +268,8 @@ class Pool:
             pick = next((i for i, k in enumerate(ahead) if k in worker.composed), None)
             if pick is None:
                 pick = next((i for i, k in enumerate(ahead) if k not in others), 0)
-            pending.rotate(-pick)
-            job = pending.popleft()
-            pending.rotate(pick)
+            job = pending[pick]
+            del pending[pick]
         else:
             job = pending.popleft()
         worker.composed.add(self._choices(job))
